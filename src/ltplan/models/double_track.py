@@ -1,0 +1,139 @@
+"""The new planner model: double track with steady-state lateral and roll load transfer.
+
+Paper eqs. 3-7 with spec fixes F2-F6. States ``[v_x, psi_e, y_e, s, v_y, r, x_t, zeta_CA]``,
+inputs ``[delta, F_X, u_CA]`` (road-wheel angle [rad], total longitudinal force [N]); no
+wheel-speed states. Wheel order everywhere: ``fl, fr, rl, rr``.
+
+Besides the derivative, the model exposes per-wheel vertical loads ``Fz``, slip angles
+``alpha``, lateral forces ``fy`` and ``alpha0`` (eq. 7), the per-axle friction-ellipse usage
+(8h, F10) and the slip excess ``max(|alpha| - alpha0, 0)`` of the cost term J_alpha (9, F7).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..tires import SimplifiedTyre
+from ..vehicle import G, VehicleParams
+from .base import VehicleModel, make_model
+
+STATES = ("v", "psi_e", "y_e", "s", "v_y", "r", "x_t", "zeta")
+INPUTS = ("delta", "F_X", "u_ca")
+WHEELS = ("fl", "fr", "rl", "rr")
+UNITS = {"v": "m/s", "psi_e": "rad", "y_e": "m", "s": "m", "v_y": "m/s", "r": "rad/s", "x_t": "s",
+         "zeta": "m/s", "delta": "rad", "F_X": "N", "u_ca": "m/s^2",
+         "speed": "m/s", "yaw_rate": "rad/s", "a_x": "m/s^2", "a_y": "m/s^2", "lat_acc": "m/s^2",
+         "roll": "rad", "dFz_f": "N", "dFz_r": "N", "Fz": "N", "alpha": "rad", "fy": "N",
+         "alpha0": "rad", "friction_use": "-", "slip_excess": "rad", "beta": "rad"}
+
+#: Smoothing of |alpha| in the slip-excess term of J_alpha [rad].
+SLIP_EXCESS_EPS = 1e-3
+
+
+def planner_tyre(vehicle: VehicleParams) -> SimplifiedTyre:
+    """The eq. 7 tyre for ``vehicle``: c1, c2 fitted to its Magic Formula K_y(Fz) (F5).
+
+    Fit range: 0.25 x the lightest to 1.75 x the heaviest static wheel load, which covers the
+    loads reached up to about 0.8 g for the presets.
+    """
+    fz_f, fz_r = vehicle.static_wheel_loads_N()
+    return vehicle.tyre.fit_simplified((0.25 * min(fz_f, fz_r), 1.75 * max(fz_f, fz_r)))
+
+
+def load_transfer(vehicle: VehicleParams, a_x, a_y):
+    """Steady-state roll angle and wheel loads, F3-F4.
+
+    Returns ``(phi [rad], dFz_f [N], dFz_r [N], [Fz_fl, Fz_fr, Fz_rl, Fz_rr] [N])``; in a left
+    turn (``a_y > 0``) the right wheels gain load.
+    """
+    m, L = vehicle.mass_kg, vehicle.wheelbase_m
+    l_f, l_r = vehicle.l_f_m, vehicle.l_r_m
+    k_f, k_r = vehicle.roll_stiffness_front_Nm_per_rad, vehicle.roll_stiffness_rear_Nm_per_rad
+    hp = vehicle.h_prime_m
+    phi = m * hp * a_y / (k_f + k_r - m * G * hp)
+    dfz_f = (k_f * phi + m * (l_r / L) * vehicle.h_rc_front_m * a_y) / vehicle.track_front_m
+    dfz_r = (k_r * phi + m * (l_f / L) * vehicle.h_rc_rear_m * a_y) / vehicle.track_rear_m
+    long_f = -m * vehicle.h_cg_m * a_x / (2 * L)
+    fz_f0, fz_r0 = m * G * l_r / (2 * L), m * G * l_f / (2 * L)
+    fz = [fz_f0 + long_f - dfz_f, fz_f0 + long_f + dfz_f, fz_r0 - long_f - dfz_r, fz_r0 - long_f + dfz_r]
+    return phi, dfz_f, dfz_r, fz
+
+
+def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTyre | None = None) -> VehicleModel:
+    """The double-track planner model for ``vehicle``.
+
+    Parameters
+    ----------
+    tyre: ``"smooth"`` (C-infinity approximation of eq. 7, for optimisers) or ``"exact"`` (eq. 7).
+    simplified: the eq. 7 tyre; default :func:`planner_tyre` of the vehicle.
+    """
+    if tyre not in ("smooth", "exact"):
+        raise ValueError(f"tyre must be 'smooth' or 'exact', not {tyre!r}")
+    st = simplified or planner_tyre(vehicle)
+    fy_law = st.smooth_fy if tyre == "smooth" else st.exact_fy
+    m, iz, mu = vehicle.mass_kg, vehicle.yaw_inertia_kgm2, vehicle.mu
+    l_f, l_r = vehicle.l_f_m, vehicle.l_r_m
+    t_f, t_r = vehicle.track_front_m, vehicle.track_rear_m
+
+    def wheel_quantities(x, u):
+        v_x, v_y, r = x[0], x[4], x[5]
+        delta, f_x = u[0], u[1]
+        a_x, a_y = f_x / m, v_x * r  # F2
+        phi, dfz_f, dfz_r, fz = load_transfer(vehicle, a_x, a_y)
+        alpha = [
+            delta - ca.atan2(v_y + l_f * r, v_x - t_f * r / 2),
+            delta - ca.atan2(v_y + l_f * r, v_x + t_f * r / 2),
+            -ca.atan2(v_y - l_r * r, v_x - t_r * r / 2),
+            -ca.atan2(v_y - l_r * r, v_x + t_r * r / 2),
+        ]
+        fy = [fy_law(a, f, mu) for a, f in zip(alpha, fz)]
+        alpha0 = [st.alpha0(ca.fmax(f, 1.0), mu) for f in fz]
+        fz_front, fz_rear = fz[0] + fz[1], fz[2] + fz[3]
+        f_xf, f_xr = f_x * fz_front / (m * G), f_x * fz_rear / (m * G)
+        return dict(a_x=a_x, a_y=a_y, phi=phi, dfz_f=dfz_f, dfz_r=dfz_r, fz=fz, alpha=alpha, fy=fy,
+                    alpha0=alpha0, f_xf=f_xf, f_xr=f_xr, fz_front=fz_front, fz_rear=fz_rear)
+
+    def xdot(x, u, kappa):
+        v_x, psi_e, y_e, v_y, r = x[0], x[1], x[2], x[4], x[5]
+        delta = u[0]
+        w = wheel_quantities(x, u)
+        fy, f_xf, f_xr = w["fy"], w["f_xf"], w["f_xr"]
+        f_yf, f_yr = fy[0] + fy[1], fy[2] + fy[3]
+        c, s = ca.cos(delta), ca.sin(delta)
+        dvx = (f_xf * c + f_xr - f_yf * s) / m + v_y * r
+        dvy = (f_xf * s + f_yr + f_yf * c) / m - v_x * r
+        dr = (l_f * (f_yf * c + f_xf * s) + (fy[0] - fy[1]) * (t_f / 2) * s - l_r * f_yr) / iz  # eq. 6, F6
+        ds = (v_x * ca.cos(psi_e) - v_y * ca.sin(psi_e)) / (1 - kappa * y_e)
+        return [dvx, r - kappa * ds, v_x * ca.sin(psi_e) + v_y * ca.cos(psi_e), ds, dvy, dr, 1, u[2]]
+
+    def outputs(x, u, kappa):
+        w = wheel_quantities(x, u)
+        fy = w["fy"]
+        delta = u[0]
+        lat_force = w["f_xf"] * ca.sin(delta) + fy[2] + fy[3] + (fy[0] + fy[1]) * ca.cos(delta)
+        f_yf, f_yr = fy[0] + fy[1], fy[2] + fy[3]
+        use_f = (f_yf**2 + w["f_xf"] ** 2) / (mu * w["fz_front"]) ** 2  # 8h, F10
+        use_r = (f_yr**2 + w["f_xr"] ** 2) / (mu * w["fz_rear"]) ** 2
+        excess = [
+            0.5 * (d + ca.sqrt(d * d + SLIP_EXCESS_EPS**2))
+            for d in (ca.sqrt(a * a + SLIP_EXCESS_EPS**2) - a0 for a, a0 in zip(w["alpha"], w["alpha0"]))
+        ]  # smooth max(|alpha| - alpha0, 0), F7
+        return {
+            "speed": ca.sqrt(x[0] ** 2 + x[4] ** 2),
+            "yaw_rate": x[5],
+            "a_x": w["a_x"],
+            "a_y": w["a_y"],
+            "lat_acc": lat_force / m,
+            "beta": ca.atan2(x[4], x[0]),
+            "roll": w["phi"],
+            "dFz_f": w["dfz_f"],
+            "dFz_r": w["dfz_r"],
+            "Fz": ca.vertcat(*w["fz"]),
+            "alpha": ca.vertcat(*w["alpha"]),
+            "fy": ca.vertcat(*fy),
+            "alpha0": ca.vertcat(*w["alpha0"]),
+            "friction_use": ca.vertcat(use_f, use_r),
+            "slip_excess": ca.vertcat(*excess),
+        }
+
+    return make_model("double_track", STATES, INPUTS, xdot, outputs, UNITS)

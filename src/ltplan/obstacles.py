@@ -1,0 +1,185 @@
+"""Obstacles in Frenet coordinates, their prediction, and footprint geometry.
+
+An obstacle is a rectangle aligned with the reference path, moving with constant
+acceleration in Frenet coordinates (tangential ``s`` [m] and lateral ``y`` [m], left
+positive). The planners keep the ego vehicle outside an ellipse around each predicted
+obstacle position ``(s_o, y_o)``::
+
+    ((y_e - y_o) / Dw)^2 + ((s - s_o) / Dl)^2 >= 1,   Dl = dl_ss + T_s * zeta_CA,
+
+with the steady semi-axes ``(dl_ss, Dw)`` from :func:`ellipse_semi_axes` (``T_s`` is a
+time gap and ``zeta_CA`` the relevant speed; both belong to the planner).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["Obstacle", "ellipse_semi_axes", "footprint", "rectangle_clearance"]
+
+
+def _finite(field: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError("", field, "must be a number", value) from None
+    if not math.isfinite(v):
+        raise InputError("", field, "must be finite", value)
+    return v
+
+
+def _positive(field: str, value) -> float:
+    v = _finite(field, value)
+    if v <= 0.0:
+        raise InputError("", field, "must be positive", value)
+    return v
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A rectangular obstacle moving with constant acceleration in the Frenet frame.
+
+    Parameters
+    ----------
+    name : identifier used in reports.
+    length_m, width_m : rectangle size along / across the path [m], positive.
+    s0_m, y0_m : centre position at ``t = 0`` [m].
+    v_t_mps, v_n_mps : tangential / lateral velocity [m/s].
+    a_t_mps2, a_n_mps2 : tangential / lateral acceleration [m/s^2].
+    """
+
+    name: str
+    length_m: float
+    width_m: float
+    s0_m: float
+    y0_m: float
+    v_t_mps: float = 0.0
+    v_n_mps: float = 0.0
+    a_t_mps2: float = 0.0
+    a_n_mps2: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise InputError("", "name", "must be a string", self.name)
+        for f in dataclasses.fields(self)[1:]:
+            check = _positive if f.name in ("length_m", "width_m") else _finite
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+
+    def predict(self, t):
+        """Predicted centre ``(s, y)`` [m] at time ``t`` [s] (paper eqs. 10-11).
+
+        ``s = s0 + v_t t + a_t t^2 / 2`` and ``y = y0 + v_n t + a_n t^2 / 2``. Only arithmetic
+        is used, so ``t`` may be a float, a numpy array or a casadi SX/MX expression.
+        """
+        if isinstance(t, (list, tuple)):
+            t = np.asarray(t, float)
+        s = self.s0_m + self.v_t_mps * t + 0.5 * self.a_t_mps2 * (t * t)
+        y = self.y0_m + self.v_n_mps * t + 0.5 * self.a_n_mps2 * (t * t)
+        return s, y
+
+    def at(self, t: float) -> "Obstacle":
+        """This obstacle advanced by ``t`` [s]: new position and velocity, same acceleration."""
+        t = _finite("t", t)
+        s, y = self.predict(t)
+        return dataclasses.replace(self, s0_m=s, y0_m=y,
+                                   v_t_mps=self.v_t_mps + self.a_t_mps2 * t,
+                                   v_n_mps=self.v_n_mps + self.a_n_mps2 * t)
+
+
+def ellipse_semi_axes(ego_length_m: float, ego_width_m: float, obs_length_m: float,
+                      obs_width_m: float, y_buffer_m: float = 0.15) -> tuple[float, float]:
+    """Semi-axes of the collision ellipse around an obstacle (spec fix F9).
+
+    The ego centre must stay outside the rectangle of half-sizes
+    ``Dl = (L_ego + L_obs) / 2`` and ``Dw = (W_ego + W_obs) / 2 + y_buffer``; the
+    minimum-area ellipse enclosing it has semi-axes ``sqrt(2) Dl`` and ``sqrt(2) Dw``.
+
+    Parameters
+    ----------
+    ego_length_m, ego_width_m, obs_length_m, obs_width_m : vehicle sizes [m], positive.
+    y_buffer_m : extra lateral margin [m], non-negative.
+
+    Returns
+    -------
+    ``(dl_ss, dw_o)`` [m]: longitudinal and lateral semi-axes.
+    """
+    le = _positive("ego_length_m", ego_length_m)
+    we = _positive("ego_width_m", ego_width_m)
+    lo = _positive("obs_length_m", obs_length_m)
+    wo = _positive("obs_width_m", obs_width_m)
+    buf = _finite("y_buffer_m", y_buffer_m)
+    if buf < 0.0:
+        raise InputError("", "y_buffer_m", "must be non-negative", y_buffer_m)
+    return math.sqrt(2.0) * 0.5 * (le + lo), math.sqrt(2.0) * (0.5 * (we + wo) + buf)
+
+
+def footprint(s_c: float, y_c: float, length_m: float, width_m: float, road,
+              heading_offset: float = 0.0) -> np.ndarray:
+    """Cartesian corners of a rectangle centred at Frenet ``(s_c, y_c)`` [m].
+
+    The rectangle is aligned with ``road.heading(s_c) + heading_offset`` [rad].
+
+    Returns
+    -------
+    (4, 2) array of ``(x, y)`` [m], counter-clockwise from the front-right corner
+    (front-right, front-left, rear-left, rear-right).
+    """
+    length = _positive("length_m", length_m)
+    width = _positive("width_m", width_m)
+    xc, yc, th = road.to_cartesian(float(s_c), float(y_c), float(heading_offset))
+    local = 0.5 * np.array([[length, -width], [length, width], [-length, width],
+                            [-length, -width]])
+    c, s = math.cos(th), math.sin(th)
+    return np.column_stack([xc + c * local[:, 0] - s * local[:, 1],
+                            yc + s * local[:, 0] + c * local[:, 1]])
+
+
+def _polygon(name: str, corners) -> np.ndarray:
+    p = np.asarray(corners, float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
+        raise InputError("", name, "must be an (n, 2) array of corners with n >= 3")
+    if not np.all(np.isfinite(p)):
+        raise InputError("", name, "must be finite")
+    return p
+
+
+def _separated(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test: True if an edge normal of ``a`` or ``b`` separates them."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.column_stack([-edges[:, 1], edges[:, 0]])
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
+            return True
+    return False
+
+
+def _point_segment_distances(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distances from every point to every edge of ``poly`` -> (n_points, n_edges)."""
+    a = poly
+    d = np.roll(poly, -1, axis=0) - poly
+    rel = points[:, None, :] - a[None, :, :]
+    len2 = np.maximum(np.sum(d * d, axis=1), np.finfo(float).tiny)
+    t = np.clip(np.sum(rel * d[None], axis=2) / len2, 0.0, 1.0)
+    return np.linalg.norm(rel - t[..., None] * d[None], axis=2)
+
+
+def rectangle_clearance(corners_a, corners_b) -> float:
+    """Minimum distance [m] between two convex polygons given by their corners; 0 if they overlap.
+
+    Parameters
+    ----------
+    corners_a, corners_b : (n, 2) corner arrays [m] in boundary order (either orientation),
+        e.g. from :func:`footprint`.
+    """
+    a = _polygon("corners_a", corners_a)
+    b = _polygon("corners_b", corners_b)
+    if not _separated(a, b):
+        return 0.0
+    return float(min(_point_segment_distances(a, b).min(), _point_segment_distances(b, a).min()))
