@@ -1,0 +1,197 @@
+"""Scenarios: road, lane bounds, ego start, obstacles, vehicle, planner and duration.
+
+Scenario files are TOML (format in the README, "Scenario files"); the built-in scenarios ship as
+files in ``ltplan/data/scenarios`` (``paper``: static car + oncoming car, paper Fig. 6 with the
+numbers of ``experiments.md``; ``curve``: a stopped car in a 150 m radius curve).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+from .errors import InputError
+from .fields import Table, load_toml
+from .models import planner_name
+from .obstacles import Obstacle, ellipse_semi_axes
+from .ocp import PlannerConfig, Weights
+from .road import Road, SegmentRoad, SplineRoad, StraightRoad
+from .vehicle import G
+
+BUILT_IN = ("paper", "curve")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One planning scenario (SI units; lateral positions in the road's Frenet frame).
+
+    ``y_right_edge_m``/``y_left_edge_m`` are the road edges; the ego's centre stays half its
+    width inside them (8j). ``y_ref_m`` is the lane centre the planner tracks.
+    """
+
+    name: str
+    road: Road
+    y_ref_m: float
+    y_right_edge_m: float
+    y_left_edge_m: float
+    ego_s0_m: float
+    ego_y0_m: float
+    ego_speed_mps: float
+    v_ref_mps: float
+    obstacles: tuple[Obstacle, ...]
+    vehicle: str = "suv"
+    cg_height_factor: float = 1.0
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    duration_s: float = 20.0
+    description: str = ""
+    source: str = ""
+
+    def ego_bounds(self, width_m: float) -> tuple[float, float]:
+        """Bounds on the ego centre's y_e (8j) for a vehicle of ``width_m``."""
+        return (self.y_right_edge_m + width_m / 2, self.y_left_edge_m - width_m / 2)
+
+    def with_planner(self, **changes) -> "Scenario":
+        """A copy with planner settings changed (model, horizon, a_y_max_mps2, ...)."""
+        return replace(self, planner=replace(self.planner, **changes))
+
+    def check_start(self, length_m: float, width_m: float, y_buffer_m: float) -> None:
+        """Reject a start outside the road or inside an obstacle's collision ellipse."""
+        lo, hi = self.ego_bounds(width_m)
+        if lo >= hi:
+            raise InputError(self.source, "road", "the road is narrower than the vehicle")
+        if not (lo <= self.ego_y0_m <= hi):
+            raise InputError(self.source, "ego.y0_m",
+                             f"ego starts outside the road (its centre must lie in [{lo:.2f}, {hi:.2f}] m)",
+                             self.ego_y0_m)
+        for i, o in enumerate(self.obstacles):
+            dl, dw = ellipse_semi_axes(length_m, width_m, o.length_m, o.width_m, y_buffer_m)
+            if ((self.ego_y0_m - o.y0_m) / dw) ** 2 + ((self.ego_s0_m - o.s0_m) / dl) ** 2 < 1.0:
+                raise InputError(self.source, f"obstacle[{i}]",
+                                 f"obstacle '{o.name}' overlaps the ego's start (inside its collision ellipse)")
+        if self.road.kappa_max_abs * max(abs(self.y_left_edge_m), abs(self.y_right_edge_m)) >= 0.95:
+            raise InputError(self.source, "road", "road too curved for its width (kappa y_e must stay below 1)")
+
+
+def scenario_path(name: str) -> Path:
+    return Path(str(resources.files("ltplan") / "data" / "scenarios" / f"{name}.toml"))
+
+
+def load_scenario(spec: str | Path) -> Scenario:
+    """A built-in scenario by name (``paper``, ``curve``) or a TOML scenario file."""
+    text = str(spec)
+    if text in BUILT_IN:
+        path = scenario_path(text)
+    else:
+        path = Path(text)
+        if not path.suffix and not path.exists():
+            raise InputError("", "scenario", f"unknown scenario; built in: {', '.join(BUILT_IN)}, or give a .toml file",
+                             text)
+    return parse_scenario(load_toml(path), path.name)
+
+
+def parse_scenario(data: dict, src: str) -> Scenario:
+    """Build a :class:`Scenario` from parsed TOML (``src`` names the file in messages)."""
+    top = Table(data, src)
+    meta = top.table("scenario")
+    road_t, ego_t = top.table("road"), top.table("ego")
+    veh_t = top.table("vehicle", required=False) or Table({}, src, "vehicle")
+    plan_t = top.table("planner", required=False) or Table({}, src, "planner")
+    obstacle_ts = top.tables("obstacle")
+    top.finish()
+
+    name = meta.string("name")
+    description = meta.string("description", "")
+    duration = meta.number("duration_s", positive=True, hi=600.0)
+    meta.finish()
+
+    road = _parse_road(road_t)
+    y_ref = road_t.number("lane_centre_m", 0.0)
+    right = road_t.number("right_edge_m")
+    left = road_t.number("left_edge_m")
+    road_t.finish()
+    if left <= right:
+        raise road_t.error("left_edge_m", f"must exceed right_edge_m = {right:g}", left)
+    if not (right < y_ref < left):
+        raise road_t.error("lane_centre_m", "must lie between the road edges", y_ref)
+
+    ego = dict(
+        s0=ego_t.number("s0_m", 0.0),
+        y0=ego_t.number("y0_m", y_ref),
+        speed=ego_t.number("speed_mps", positive=True, hi=80.0),
+    )
+    ego["v_ref"] = ego_t.number("reference_speed_mps", ego["speed"], positive=True, hi=80.0)
+    ego_t.finish()
+
+    vehicle = veh_t.string("preset", "suv")
+    if veh_t.has("file"):
+        vehicle = str((Path(src).parent / veh_t.string("file")))
+    cg = veh_t.number("cg_height_factor", 1.0, positive=True, lo=0.5, hi=2.0)
+    veh_t.finish()
+
+    planner = _parse_planner(plan_t)
+    obstacles = []
+    for t in obstacle_ts:
+        obstacles.append(Obstacle(
+            name=t.string("name", f"obstacle {len(obstacles) + 1}"),
+            length_m=t.number("length_m", positive=True), width_m=t.number("width_m", positive=True),
+            s0_m=t.number("s0_m"), y0_m=t.number("y0_m"),
+            v_t_mps=t.number("v_t_mps", 0.0), v_n_mps=t.number("v_n_mps", 0.0),
+            a_t_mps2=t.number("a_t_mps2", 0.0), a_n_mps2=t.number("a_n_mps2", 0.0),
+        ))
+        t.finish()
+    if len(obstacles) > planner.max_obstacles:
+        planner = replace(planner, max_obstacles=len(obstacles))
+    return Scenario(name=name, road=road, y_ref_m=y_ref, y_right_edge_m=right, y_left_edge_m=left,
+                    ego_s0_m=ego["s0"], ego_y0_m=ego["y0"], ego_speed_mps=ego["speed"], v_ref_mps=ego["v_ref"],
+                    obstacles=tuple(obstacles), vehicle=vehicle, cg_height_factor=cg, planner=planner,
+                    duration_s=duration, description=description, source=src)
+
+
+def _parse_road(t: Table) -> Road:
+    kind = t.string("kind", choices=("straight", "curve", "points"))
+    try:
+        if kind == "straight":
+            return StraightRoad(t.number("length_m", positive=True))
+        if kind == "curve":
+            radius = t.number("radius_m", positive=True)
+            return SegmentRoad.curve(radius, t.number("arc_length_m", positive=True),
+                                     t.number("lead_in_m", 0.0, nonnegative=True),
+                                     t.number("lead_out_m", 0.0, nonnegative=True),
+                                     left=t.string("direction", "left", choices=("left", "right")) == "left")
+        xs, ys = t.numbers("x_m"), t.numbers("y_m")
+        if len(xs) != len(ys):
+            raise t.error("y_m", f"must have as many entries as x_m ({len(xs)})", len(ys))
+        return SplineRoad(xs, ys, t.number("smoothing", 0.0, nonnegative=True))
+    except InputError as exc:
+        if exc.source:
+            raise
+        raise t.error(exc.field, exc.reason, exc.value) from None
+
+
+def _parse_planner(t: Table) -> PlannerConfig:
+    model = planner_name(t.string("model", "new"), t.source, t.field("model"))
+    horizon = t.integer("horizon", 25, lo=1, hi=200)
+    ts = t.number("ts_s", 0.1, positive=True, hi=1.0)
+    a_y_max_g = t.number("a_y_max_g", 0.0, nonnegative=True, hi=2.0)
+    tyre = t.string("tyre", "smooth", choices=("smooth", "exact"))
+    y_buffer = t.number("y_buffer_m", 0.15, nonnegative=True, hi=5.0)
+    max_iter = t.integer("max_iter", 200, lo=1, hi=100000)
+    cpu = t.number("max_cpu_time_s", 5.0, positive=True)
+    wt = t.table("weights", required=False)
+    weights = Weights()
+    if wt is not None:
+        weights = Weights(
+            q=wt.numbers("q", weights.q, length=3), r=wt.numbers("r", weights.r, length=3),
+            s=wt.numbers("s", weights.s, length=3), t=wt.number("t", weights.t, nonnegative=True))
+        for key in ("q", "r", "s"):
+            if any(v < 0 for v in getattr(weights, key)):
+                raise wt.error(key, "weights must not be negative", list(getattr(weights, key)))
+        wt.finish()
+    t.finish()
+    if horizon * ts > 20.0:
+        raise t.error("horizon", f"horizon x ts_s = {horizon * ts:g} s is absurdly long (max 20 s)", horizon)
+    return PlannerConfig(model=model, horizon=horizon, ts_s=ts, weights=weights,
+                         a_y_max_mps2=a_y_max_g * G if a_y_max_g > 0 else None, tyre=tyre,
+                         y_buffer_m=y_buffer, max_iter=max_iter, max_cpu_time_s=cpu)
+
