@@ -63,9 +63,25 @@ class Table:
         self._used.add(key)
         if key not in self.data:
             if default is _REQUIRED:
-                raise self.error(key, "missing required field")
+                self._raise_missing(key, "missing required field")
             return default
         return self.data[key]
+
+    def _raise_missing(self, key: str, reason: str) -> None:
+        raise self.error(key, reason)
+
+    def expect(self, keys: tuple[str, ...]) -> "Table":
+        """Declare the keys this table may hold and reject any other at once.
+
+        Checking before reading means a misspelt required key is reported as unknown (with a
+        "did you mean"), not as missing.
+        """
+        for key in self.data:
+            if key not in keys:
+                hint = difflib.get_close_matches(key, keys, n=1)
+                reason = "unknown key" + (f" (did you mean '{hint[0]}'?)" if hint else "")
+                raise InputError(self.source, self.field(key), f"{reason}; known keys: {', '.join(sorted(keys))}")
+        return self
 
     # -- typed getters -----------------------------------------------------------------
     def number(
@@ -143,13 +159,15 @@ class Table:
             raise self.error(key, f"must have {length} entries, not {len(out)}", value)
         return tuple(out)
 
-    def table(self, key: str, required: bool = True) -> "Table | None":
+    def table(self, key: str, required: bool = True, keys: tuple[str, ...] | None = None) -> "Table | None":
+        """A sub-table; with ``keys``, its allowed keys are checked at once (see :meth:`expect`)."""
         self._used.add(key)
         if key not in self.data:
             if required:
-                raise self.error(key, "missing required table")
+                self._raise_missing(key, "missing required table")
             return None
-        return Table(self.data[key], self.source, self.field(key))
+        sub = Table(self.data[key], self.source, self.field(key))
+        return sub.expect(keys) if keys is not None else sub
 
     def tables(self, key: str) -> list["Table"]:
         """An array of tables (``[[key]]``); empty if absent."""

@@ -273,13 +273,29 @@ def load_vehicle(spec: str | Path, cg_height_factor: float = 1.0) -> VehiclePara
     return vehicle if cg_height_factor == 1.0 else vehicle.with_cg_height_factor(cg_height_factor)
 
 
+#: The keys of every table of a vehicle file (checked before reading, see ``Table.expect``).
+FILE_KEYS = {
+    "vehicle": ("name", "description", "source"),
+    "mass": ("total_kg", "sprung_kg"),
+    "inertia": ("yaw_kgm2", "roll_sprung_kgm2"),
+    "geometry": ("cg_to_front_axle_m", "cg_to_rear_axle_m", "cg_height_m", "sprung_cg_height_m",
+                 "roll_centre_height_front_m", "roll_centre_height_rear_m", "track_front_m",
+                 "track_rear_m", "length_m", "width_m"),
+    "suspension": ("roll_stiffness_front_Nm_per_rad", "roll_stiffness_rear_Nm_per_rad",
+                   "roll_damping_front_Nms_per_rad", "roll_damping_rear_Nms_per_rad"),
+    "wheel": ("radius_m", "spin_inertia_kgm2"),
+    "limits": ("max_power_W", "max_steer_rad", "max_steer_rate_radps"),
+    "tyre": ("file", "friction_mu"),
+}
+
+
 def _parse_vehicle(data: dict, path: Path) -> VehicleParams:
     src = path.name
-    top = Table(data, src)
-    meta = top.table("vehicle", required=False) or Table({}, src, "vehicle")
-    mass, inertia, geo = top.table("mass"), top.table("inertia"), top.table("geometry")
-    susp, wheel, limits, tyre = top.table("suspension"), top.table("wheel"), top.table("limits"), top.table("tyre")
-    top.finish()
+    top = Table(data, src).expect(tuple(FILE_KEYS))
+    meta = top.table("vehicle", required=False, keys=FILE_KEYS["vehicle"]) or Table({}, src, "vehicle")
+    mass, inertia, geo, susp, wheel, limits, tyre = (
+        top.table(name, keys=FILE_KEYS[name])
+        for name in ("mass", "inertia", "geometry", "suspension", "wheel", "limits", "tyre"))
     values = dict(
         name=meta.string("name", path.stem),
         description=meta.string("description", ""),

@@ -23,7 +23,9 @@ that enter the load transfer are first-order filtered (states ``a_x_lt, a_y_lt``
 
 Tyres: Magic Formula 5.2 combined slip; ISO slip definitions
 ``alpha = delta_i - atan2(v_c, u_c)`` and ``kappa = (R_e omega - u_w) / max(|u_w|, eps)``, with the
-denominators kept positive smoothly so the slips stay defined down to standstill.
+denominators kept positive smoothly so the slips stay defined down to standstill. The tyre data
+is a LEFT tyre (:mod:`ltplan.tir`); the right wheels carry its mirror image, as MF-Tyre mounts
+it, so that the vehicle is left-right symmetric even with asymmetric terms such as r_By3.
 """
 
 from __future__ import annotations
@@ -87,7 +89,9 @@ def build(vehicle: VehicleParams) -> VehicleModel:
             vw = -uc * sd + vc * cd
             alpha = -ca.atan2(vw, smooth_abs(uw, SLIP_SPEED_EPS))  # = d - atan2(vc, uc) for uw > 0
             kappa = (r_e * w - uw) / smooth_abs(uw, SLIP_SPEED_EPS)
-            fx, fy = p.tyre.combined(alpha, kappa, f, mu)
+            side = 1.0 if yi > 0 else -1.0  # right wheels: mirrored LEFT tyre, Fy_R(a) = -Fy_L(-a)
+            fx, fy = p.tyre.combined(side * alpha, kappa, f, mu)
+            fy = side * fy
             fx_b.append(fx * cd - fy * sd)
             fy_b.append(fx * sd + fy * cd)
             alphas.append(alpha)

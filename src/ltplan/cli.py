@@ -1,0 +1,521 @@
+"""The ``ltplan`` command line.
+
+Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
+
+    ltplan vehicles                       list the preset vehicles
+    ltplan vehicles suv [--cg-factor F]   every parameter of one vehicle (preset or .toml file)
+    ltplan validate [options]             Experiment 1 (paper Fig. 4): planner model vs 8-DOF model
+
+Conventions every subcommand follows:
+
+- Bad input (an :class:`ltplan.errors.InputError` from a file or an option, or an argparse usage
+  error) ends as ONE line on stderr, ``ltplan: error: <message>``, with exit status 2 and no
+  traceback. Option checks name the option: ``--speed = -3: must be positive``.
+- Ctrl-C ends with exit status 130 and says where the outputs written so far are.
+- Results go to stdout; outputs go under ``--out``; CSV files carry units in their headers
+  (:mod:`ltplan.csvlog`).
+
+Adding a subcommand (``run``, ``paper``, ...): write ``_add_<name>_parser(subparsers)``, which
+creates the parser (use :func:`_make_subparser` and the shared option helpers) and sets
+``handler=<function(args) -> int>``, and append it to :data:`SUBCOMMANDS` (see the marked section
+at the end of this file). Nothing else needs to change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .errors import InputError
+
+PROG = "ltplan"
+
+# Exit statuses.
+EXIT_OK = 0
+EXIT_FAILURE = 1      # a computation failed (e.g. an integrator); the message says which
+EXIT_USAGE = 2        # bad input: options, vehicle or scenario files
+EXIT_INTERRUPTED = 130
+
+
+# =============================================================================================
+# Parser plumbing: one-line errors instead of argparse's usage dump
+# =============================================================================================
+
+class UsageError(Exception):
+    """An argparse error (unknown option, missing or malformed value), reported as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[override]
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's line breaks and shows each option's default (unless None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "%(default)" not in text and action.default not in (None, argparse.SUPPRESS) and action.option_strings:
+            text += " (default: %(default)s)"
+        return text
+
+
+def _make_subparser(subparsers, name: str, help: str, description: str, epilog: str = "") -> argparse.ArgumentParser:
+    """A subcommand parser with this CLI's error handling and help layout."""
+    parser = subparsers.add_parser(name, help=help, description=description, epilog=epilog,
+                                   formatter_class=_Formatter, allow_abbrev=False)
+    parser.set_defaults(command_prog=parser.prog)
+    return parser
+
+
+def _error_line(message: str) -> None:
+    print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+# =============================================================================================
+# Option helpers shared by subcommands
+# =============================================================================================
+
+def add_vehicle_options(parser: argparse.ArgumentParser, default: str = "suv") -> None:
+    """``--vehicle NAME_OR_FILE`` and ``--cg-factor F``."""
+    parser.add_argument("--vehicle", default=default, metavar="NAME_OR_FILE",
+                        help="preset vehicle (suv, sedan, van) or a vehicle .toml file")
+    add_cg_factor_option(parser)
+
+
+def add_cg_factor_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--cg-factor", type=float, default=1.0, metavar="F",
+                        help="scale the CG height, h_cg -> F h_cg (paper: 0.95 and 1.05); "
+                             "mass, inertia and roll centres stay")
+
+
+def add_out_option(parser: argparse.ArgumentParser, default: str) -> None:
+    parser.add_argument("--out", default=default, metavar="DIR",
+                        help="output directory (created if missing; existing files are overwritten)")
+
+
+def check_finite(option: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError("", option, "must be a finite number", value)
+    return float(value)
+
+
+def check_positive(option: str, value: float) -> float:
+    """``value`` if finite and > 0, else ``InputError('--speed = -3: must be positive')``."""
+    value = check_finite(option, value)
+    if value <= 0:
+        raise InputError("", option, "must be positive", value)
+    return value
+
+
+def check_open_range(option: str, value: float, low: float, high: float, what: str = "") -> float:
+    """``value`` if finite and ``low < value < high``; ``what`` describes the bounds (with units)."""
+    value = check_finite(option, value)
+    if not low < value < high:
+        raise InputError("", option, f"must be between {what or f'{low:g} and {high:g}'} (exclusive)", value)
+    return value
+
+
+def load_vehicle_option(spec: str, cg_factor: float, option: str = "--vehicle"):
+    """Load a vehicle named by an option; option-level problems name the option."""
+    from .vehicle import load_vehicle
+
+    check_positive("--cg-factor", cg_factor)
+    try:
+        return load_vehicle(spec, cg_factor)
+    except InputError as exc:
+        if not exc.source and exc.field == "vehicle":
+            raise InputError("", option, exc.reason, exc.value) from None
+        raise
+
+
+def make_out_dir(path: str | Path, option: str = "--out") -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError("", option, f"cannot create the directory ({exc.strerror or exc})", str(out)) from None
+    if not os.access(out, os.W_OK):
+        raise InputError("", option, "directory is not writable", str(out))
+    return out
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[bool] | None = None,
+                 indent: str = "  ") -> str:
+    """Plain-text table; columns right-aligned where ``right[i]`` (default: numbers right)."""
+    cells = [[str(c) for c in row] for row in rows]
+    if right is None:
+        right = [all(isinstance(row[i], (int, float)) for row in rows) if rows else False
+                 for i in range(len(headers))]
+    widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(headers)]
+
+    def line(items):
+        return indent + "  ".join(s.rjust(w) if r else s.ljust(w) for s, w, r in zip(items, widths, right)).rstrip()
+
+    return "\n".join([line(headers), indent + "  ".join("-" * w for w in widths)] + [line(r) for r in cells])
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.1f} %"
+
+
+def _json_number(x: float) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+# =============================================================================================
+# ltplan vehicles
+# =============================================================================================
+
+def _add_vehicles_parser(subparsers) -> None:
+    p = _make_subparser(
+        subparsers, "vehicles", help="list the preset vehicles, or show one vehicle's parameters",
+        description="Without NAME_OR_FILE: list the preset vehicles (name, description, mass, CG height, "
+                    "source).\nWith it: every parameter of that vehicle, with units.",
+        epilog="examples:\n  ltplan vehicles\n  ltplan vehicles suv --cg-factor 1.05\n"
+               "  ltplan vehicles my_car.toml")
+    p.add_argument("vehicle", nargs="?", metavar="NAME_OR_FILE",
+                   help="preset name (suv, sedan, van) or a vehicle .toml file")
+    add_cg_factor_option(p)
+    p.set_defaults(handler=cmd_vehicles)
+
+
+def cmd_vehicles(args: argparse.Namespace) -> int:
+    from .vehicle import list_presets
+
+    if args.vehicle is None:
+        if args.cg_factor != 1.0:
+            raise InputError("", "--cg-factor", "needs a vehicle: ltplan vehicles NAME_OR_FILE --cg-factor F",
+                             args.cg_factor)
+        rows = [(v.name, v.description, f"{v.mass_kg:.0f}", f"{v.h_cg_m:.3f}", v.source) for v in list_presets()]
+        print(format_table(("name", "description", "mass [kg]", "h_cg [m]", "source"), rows,
+                           right=(False, False, True, True, False), indent=""))
+        print("\nDetails: ltplan vehicles NAME")
+        return EXIT_OK
+    vehicle = load_vehicle_option(args.vehicle, args.cg_factor, option="NAME_OR_FILE")
+    print(vehicle.describe())
+    return EXIT_OK
+
+
+# =============================================================================================
+# ltplan validate  (Experiment 1, paper Fig. 4)
+# =============================================================================================
+
+#: Goals on the yaw-rate NRMSE: linear-range amplitude and near-limit amplitude.
+GOAL_LINEAR = 0.05
+GOAL_LIMIT = 0.10
+#: For amplitudes given with --amplitudes: a run whose 8-DOF peak |a_y| is below this counts as
+#: linear range (goal 5 %), otherwise as near the limit (goal 10 %).
+LINEAR_RANGE_MAX_G = 0.45
+#: A g target counts as reached if the planner model's peak in the run is within this fraction.
+TARGET_TOLERANCE = 0.05
+#: Upper bound of the --small-g / --large-g targets [g].
+MAX_TARGET_G = 1.2
+#: Settle time after the sine (straight ahead) and sample/hold interval of the runs [s].
+SETTLE_S = 2.0
+DT_S = 0.005
+
+NRMSE_DEFINITION = ("NRMSE = RMS(planner - 8dof) / RMS(8dof), over the whole run (the sine periods and the "
+                    "straight-ahead settle), one sample every dt_s")
+WHEELS = ("fl", "fr", "rl", "rr")
+#: (signal, unit) written per model to the sine-steer CSV, suffixed _planner / _8dof.
+SINE_STEER_SIGNALS = (("yaw_rate", "rad/s"), ("lat_acc", "m/s^2"), ("v_y", "m/s"), ("roll", "rad"),
+                      ("speed", "m/s"), ("F_X", "N"))
+MODEL_SUFFIXES = (("planner", "planner"), ("eight_dof", "8dof"))
+
+
+def _add_validate_parser(subparsers) -> None:
+    p = _make_subparser(
+        subparsers, "validate", help="Experiment 1 (paper Fig. 4): planner model vs 8-DOF model, sine steer",
+        description=(
+            "Experiment 1 (paper Fig. 4): the double-track planner model against the 8-DOF model\n"
+            "in a sine steer, delta(t) = A sin(2 pi f t) for whole periods then straight ahead for\n"
+            f"{SETTLE_S:g} s; both models hold the initial speed with the same PI speed controller.\n\n"
+            "By default two amplitudes are run: one in the linear range and one near the limit,\n"
+            "each found so that the planner model's peak lateral acceleration meets a g target.\n"
+            "Per run: sine_steer_<label>.csv (SI units in the header) and sine_steer_<label>.png;\n"
+            "for all runs: validate_summary.json. Printed: peak lateral acceleration of both\n"
+            "models and the NRMSE of yaw rate, lateral acceleration and lateral velocity,\n"
+            "  NRMSE = RMS(planner - 8dof) / RMS(8dof) over the whole run (sine and settle).\n"
+            f"Goals: yaw-rate NRMSE <= {GOAL_LINEAR * 100:g} % (small amplitude), <= {GOAL_LIMIT * 100:g} % "
+            "(large).\n"
+            "A missed goal is reported as 'goal missed'; the exit status is still 0."),
+        epilog=(
+            "examples:\n  ltplan validate\n  ltplan validate --vehicle van --out van-validate\n"
+            "  ltplan validate --amplitudes 0.02 0.08 --speed 25\n\n"
+            "exit status: 0 runs done (goals met or not), 1 a run failed, 2 bad input, 130 interrupted"))
+    add_vehicle_options(p)
+    add_out_option(p, "validate-out")
+    p.add_argument("--speed", type=float, default=20.0, metavar="M_PER_S", help="initial and held speed [m/s]")
+    p.add_argument("--frequency", type=float, default=0.5, metavar="HZ", help="sine-steer frequency [Hz]")
+    p.add_argument("--periods", type=int, default=1, metavar="N", help="number of whole sine periods")
+    p.add_argument("--small-g", type=float, default=0.25, metavar="G",
+                   help="peak lateral acceleration target of the small (linear-range) amplitude [g]")
+    p.add_argument("--large-g", type=float, default=0.7, metavar="G",
+                   help="peak lateral acceleration target of the large (near-limit) amplitude [g]")
+    p.add_argument("--amplitudes", type=float, nargs="+", metavar="A",
+                   help="road-wheel angle amplitudes [rad], each in (0, max_steer); override the g "
+                        f"targets. Yaw-rate goal per run: {GOAL_LINEAR * 100:g} %% if its 8-DOF peak is "
+                        f"below {LINEAR_RANGE_MAX_G:g} g, else {GOAL_LIMIT * 100:g} %%")
+    p.set_defaults(handler=cmd_validate)
+
+
+def _amplitude_label(a: float, taken: set[str]) -> str:
+    label = f"A{a:.4f}" if a >= 1e-3 else f"A{a:.3g}"
+    base, k = label, 2
+    while label in taken:
+        label, k = f"{base}_{k}", k + 1
+    taken.add(label)
+    return label
+
+
+def sine_steer_columns(result) -> tuple[dict[str, Any], dict[str, str]]:
+    """CSV columns and units of one sine-steer run: t, delta, then per model (suffix _planner,
+    _8dof) yaw_rate, lat_acc, v_y, roll, speed, F_X, Fz_fl, Fz_fr, Fz_rl, Fz_rr."""
+    cols: dict[str, Any] = {"t": result.t, "delta": result.delta}
+    units = {"t": "s", "delta": "rad"}
+    for attr, suffix in MODEL_SUFFIXES:
+        rec = getattr(result, attr)
+        for key, unit in SINE_STEER_SIGNALS:
+            cols[f"{key}_{suffix}"] = rec[key]
+            units[f"{key}_{suffix}"] = unit
+        for j, w in enumerate(WHEELS):
+            cols[f"Fz_{w}_{suffix}"] = rec["Fz"][:, j]
+            units[f"Fz_{w}_{suffix}"] = "N"
+    return cols, units
+
+
+def _check_validate_options(args: argparse.Namespace) -> None:
+    check_positive("--speed", args.speed)
+    check_positive("--frequency", args.frequency)
+    if args.periods < 1:
+        raise InputError("", "--periods", "must be at least 1", args.periods)
+    check_open_range("--small-g", args.small_g, 0.0, MAX_TARGET_G, f"0 and {MAX_TARGET_G:g} g")
+    check_open_range("--large-g", args.large_g, 0.0, MAX_TARGET_G, f"0 and {MAX_TARGET_G:g} g")
+    for a in args.amplitudes or ():
+        check_finite("--amplitudes", a)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    _check_validate_options(args)
+    vehicle = load_vehicle_option(args.vehicle, args.cg_factor)
+    if args.amplitudes:
+        for a in args.amplitudes:
+            check_open_range("--amplitudes", a, 0.0, vehicle.max_steer_rad,
+                             f"0 and max_steer = {vehicle.max_steer_rad:g} rad of {vehicle.name}")
+    out = make_out_dir(args.out)
+
+    from .csvlog import write_csv
+    from .experiments.sine_steer import amplitude_for_peak, run_sine_steer
+    from .plots.validation import peak_lat_acc_g, plot_sine_steer
+
+    if args.amplitudes:
+        taken: set[str] = set()
+        plan = [dict(label=_amplitude_label(a, taken), role="given", target_g=None, amplitude=a)
+                for a in args.amplitudes]
+    else:
+        plan = [dict(label="small", role="small", target_g=args.small_g, amplitude=None),
+                dict(label="large", role="large", target_g=args.large_g, amplitude=None)]
+
+    duration = args.periods / args.frequency + SETTLE_S
+    print(f"Experiment 1 (paper Fig. 4): planner model vs 8-DOF model, {vehicle.name} "
+          f"({vehicle.description})")
+    print(f"  {args.frequency:g} Hz sine steer, {args.periods} period(s) + {SETTLE_S:g} s straight, "
+          f"{args.speed:g} m/s, dt = {DT_S * 1000:g} ms ({duration:g} s per run); outputs in {out}/")
+
+    runs: list[dict[str, Any]] = []
+    failed = 0
+    n = len(plan)
+    for i, item in enumerate(plan, 1):
+        what = (f"{item['role']} amplitude ({item['target_g']:g} g target)" if item["target_g"] is not None
+                else f"amplitude {item['label']}")
+        print(f"[{i}/{n}] {what}: ", end="", flush=True)
+        t0 = time.perf_counter()
+        capped = False
+        a = item["amplitude"]
+        try:
+            if a is None:
+                a = amplitude_for_peak(vehicle, item["target_g"], args.frequency, args.speed)
+                capped = a >= vehicle.max_steer_rad * (1 - 1e-9)
+            print(f"A = {a:.4f} rad ({math.degrees(a):.2f} deg) ... ", end="", flush=True)
+            result = run_sine_steer(vehicle, a, frequency_hz=args.frequency, speed_mps=args.speed,
+                                    periods=args.periods, settle_s=SETTLE_S, dt_s=DT_S)
+        except RuntimeError as exc:  # integrator failure (CasADi raises RuntimeError)
+            reason = " ".join(str(exc).split())[:300]
+            print(f"FAILED after {time.perf_counter() - t0:.1f} s: {reason}")
+            runs.append(dict(label=item["label"], role=item["role"], target_g=item["target_g"],
+                             amplitude_rad=a if a is not None else math.nan, failed=True, error=reason))
+            failed += 1
+            continue
+        csv_path = out / f"sine_steer_{item['label']}.csv"
+        png_path = out / f"sine_steer_{item['label']}.png"
+        cols, units = sine_steer_columns(result)
+        write_csv(csv_path, cols, units)
+        plot_sine_steer(result, png_path)
+        elapsed = time.perf_counter() - t0
+        print(f"done in {elapsed:.1f} s")
+        g8, gp = peak_lat_acc_g(result)
+        target_reached = None
+        if item["target_g"] is not None:
+            target_reached = abs(gp - item["target_g"]) <= TARGET_TOLERANCE * item["target_g"]
+            if not target_reached:
+                why = (f"A is capped at the steering limit {vehicle.max_steer_rad:g} rad" if capped
+                       else "the amplitude search did not converge")
+                print(f"      note: {item['target_g']:g} g target not reached (planner peak {gp:.3f} g): {why}")
+        if item["role"] == "small":
+            goal = GOAL_LINEAR
+        elif item["role"] == "large":
+            goal = GOAL_LIMIT
+        else:
+            goal = GOAL_LINEAR if g8 < LINEAR_RANGE_MAX_G else GOAL_LIMIT
+        e_r = result.nrmse.get("yaw_rate", math.nan)
+        runs.append(dict(
+            label=item["label"], role=item["role"], target_g=item["target_g"], amplitude_rad=a,
+            amplitude_capped_at_max_steer=capped, target_reached=target_reached, peak_lat_acc_g_8dof=g8, peak_lat_acc_g_planner=gp,
+            nrmse_yaw_rate=e_r, nrmse_lat_acc=result.nrmse.get("lat_acc", math.nan),
+            nrmse_v_y=result.nrmse.get("v_y", math.nan), goal_nrmse_yaw_rate=goal,
+            goal_met=bool(math.isfinite(e_r) and e_r <= goal), csv=csv_path.name, png=png_path.name,
+            run_time_s=elapsed, failed=False))
+
+    _print_validate_summary(runs)
+    summary_path = out / "validate_summary.json"
+    _write_validate_json(summary_path, vehicle, args, runs)
+    files = [summary_path.name] + [f for r in runs if not r["failed"] for f in (r["csv"], r["png"])]
+    print(f"\nWrote to {out}/: {', '.join(files)}")
+    return EXIT_FAILURE if failed else EXIT_OK
+
+
+def _print_validate_summary(runs: list[dict[str, Any]]) -> None:
+    headers = ("run", "A [rad]", "A [deg]", "peak a_y 8-DOF [g]", "peak a_y planner [g]",
+               "NRMSE yaw rate", "NRMSE lat acc", "NRMSE v_y", "goal (yaw rate)", "result")
+    rows = []
+    for r in runs:
+        if r["failed"]:
+            rows.append((r["label"], f"{r['amplitude_rad']:.4f}", f"{math.degrees(r['amplitude_rad']):.2f}",
+                         "-", "-", "-", "-", "-", "-", "run failed"))
+            continue
+        rows.append((
+            r["label"], f"{r['amplitude_rad']:.4f}", f"{math.degrees(r['amplitude_rad']):.2f}",
+            f"{r['peak_lat_acc_g_8dof']:.3f}", f"{r['peak_lat_acc_g_planner']:.3f}",
+            _pct(r["nrmse_yaw_rate"]), _pct(r["nrmse_lat_acc"]), _pct(r["nrmse_v_y"]),
+            f"<= {r['goal_nrmse_yaw_rate'] * 100:g} %",
+            ("met" if r["goal_met"] else "goal missed") + ("" if r["target_reached"] is not False
+                                                            else " (g target not reached)")))
+    print("\nSummary")
+    print(format_table(headers, rows, right=(False,) + (True,) * 8 + (False,)))
+    print("  NRMSE = RMS(planner - 8dof) / RMS(8dof) over the whole run (sine and settle).")
+    done = [r for r in runs if not r["failed"]]
+    met = sum(r["goal_met"] for r in done)
+    verdict = "all goals met" if done and met == len(runs) else "goal missed"
+    print(f"  Yaw-rate goals: {met} of {len(runs)} met -> {verdict}.")
+
+
+def _write_validate_json(path: Path, vehicle, args: argparse.Namespace, runs: list[dict[str, Any]]) -> None:
+    clean = [{k: (_json_number(v) if isinstance(v, float) else v) for k, v in r.items()} for r in runs]
+    data = {
+        "experiment": "Experiment 1 (paper Fig. 4): double-track planner model vs 8-DOF model, sine steer",
+        "ltplan_version": __version__,
+        "vehicle": vehicle.name,
+        "vehicle_description": vehicle.description,
+        "vehicle_source_file": vehicle.source_file,
+        "cg_height_factor": args.cg_factor,
+        "speed_mps": args.speed,
+        "frequency_hz": args.frequency,
+        "periods": args.periods,
+        "settle_s": SETTLE_S,
+        "dt_s": DT_S,
+        "max_steer_rad": vehicle.max_steer_rad,
+        "definitions": {
+            "nrmse": NRMSE_DEFINITION,
+            "peak_lat_acc_g": "max |lateral acceleration| over the run / 9.81 m/s^2, per model",
+            "amplitude": "road-wheel angle amplitude A of delta(t) = A sin(2 pi f t) [rad]",
+            "target_g": "peak lateral acceleration target of the planner model used to choose A "
+                        "(null when A was given with --amplitudes)",
+            "target_reached": f"planner peak within {TARGET_TOLERANCE:.0%} of target_g (null without a target)",
+            "goal_nrmse_yaw_rate": f"yaw-rate NRMSE goal: {GOAL_LINEAR} for the small (linear-range) amplitude, "
+                                   f"{GOAL_LIMIT} for the large; a given amplitude counts as small if its "
+                                   f"8-DOF peak is below {LINEAR_RANGE_MAX_G} g",
+            "F_X": "total longitudinal force of the speed controller (8-DOF: split into wheel torques "
+                   "by static axle load)",
+        },
+        "runs": clean,
+        "all_goals_met": bool(runs) and all(r.get("goal_met", False) for r in runs),
+    }
+    path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+# =============================================================================================
+# Subcommand registry  <<< add new subcommands here >>>
+# =============================================================================================
+# Each entry is an ``_add_<name>_parser(subparsers)`` function that builds the subcommand's
+# parser with _make_subparser(...) and sets ``handler=<function(args) -> int>``. Planned:
+# ``_add_run_parser`` (one scenario) and ``_add_paper_parser`` (all five experiments).
+# Help lists the subcommands in this order.
+
+SUBCOMMANDS: list[Callable[[Any], None]] = [
+    _add_vehicles_parser,
+    _add_validate_parser,
+    # _add_run_parser,
+    # _add_paper_parser,
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog=PROG, allow_abbrev=False, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Vehicle-aware NMPC motion planning (particle, kinematic and load-transfer "
+                    "double-track planners) with an 8-DOF vehicle model.",
+        epilog="Run 'ltplan COMMAND --help' for the options of a command.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.set_defaults(handler=None)
+    subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=_Parser)
+    for add in SUBCOMMANDS:
+        add(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``ltplan`` command; returns the exit status (0 ok, 1 failure, 2 bad input, 130 Ctrl-C)."""
+    parser = build_parser()
+    try:
+        args, extra = parser.parse_known_args(None if argv is None else list(argv))
+        if extra:
+            prog = getattr(args, "command_prog", PROG)
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{prog} --help')")
+    except UsageError as exc:
+        _error_line(str(exc))
+        return EXIT_USAGE
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    if args.handler is None:
+        names = ", ".join(sorted(parser._subparsers._group_actions[0].choices))  # type: ignore[union-attr]
+        _error_line(f"no command given; choose one of {names} (see '{PROG} --help')")
+        return EXIT_USAGE
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as exc:
+        _error_line(exc.message)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        out = getattr(args, "out", None)
+        where = (f"outputs written so far are in {out}/" if out and Path(out).is_dir() and any(Path(out).iterdir())
+                 else "no outputs were written")
+        print(file=sys.stdout, flush=True)
+        print(f"{PROG}: interrupted; {where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # e.g. `ltplan vehicles | head -1`
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
