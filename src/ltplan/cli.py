@@ -5,6 +5,7 @@ Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
     ltplan vehicles                       list the preset vehicles
     ltplan vehicles suv [--cg-factor F]   every parameter of one vehicle (preset or .toml file)
     ltplan validate [options]             Experiment 1 (paper Fig. 4): planner model vs 8-DOF model
+    ltplan run SCENARIO [options]         one scenario through a planner, receding horizon
 
 Conventions every subcommand follows:
 
@@ -453,6 +454,124 @@ def _write_validate_json(path: Path, vehicle, args: argparse.Namespace, runs: li
 
 
 # =============================================================================================
+# ltplan run
+# =============================================================================================
+
+def _add_run_parser(subparsers) -> None:
+    p = _make_subparser(
+        subparsers, "run", help="run one scenario through a planner (receding horizon)",
+        description=(
+            "Run a scenario (a built-in name or a scenario .toml file) through an NMPC planner in a\n"
+            "receding-horizon loop: each 0.1 s the planner solves, its first input is applied and the\n"
+            "state is propagated by the planner's own model (the paper's set-up).\n\n"
+            "Writes into --out: <label>.csv (one row per step, written as the run goes; columns in the\n"
+            "README, 'Run log columns'), <label>_trajectory.png, <label>_states.png and\n"
+            "<label>_summary.json. Built-in scenarios: paper (static car + oncoming car, paper Fig. 6),\n"
+            "curve (stopped car in a 150 m radius curve)."),
+        epilog=(
+            "examples:\n  ltplan run paper\n  ltplan run paper --planner particle --horizon 13\n"
+            "  ltplan run paper --a-y-max-g 0.3 --vehicle suv --cg-factor 1.05\n  ltplan run my_scenario.toml\n\n"
+            "exit status: 0 done, 1 the run collided or left the road, 2 bad input, 130 interrupted"))
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name (paper, curve) or a .toml file")
+    p.add_argument("--planner", metavar="MODEL", default=None,
+                   help="planner model: particle, kinematic or new (double_track); default: the scenario's")
+    p.add_argument("--horizon", type=int, default=None, metavar="N",
+                   help="prediction horizon N (intervals of T_s); default: the scenario's")
+    p.add_argument("--vehicle", default=None, metavar="NAME_OR_FILE",
+                   help="preset vehicle (suv, sedan, van) or a vehicle .toml file; default: the scenario's")
+    p.add_argument("--cg-factor", type=float, default=None, metavar="F",
+                   help="scale the CG height, h_cg -> F h_cg; default: the scenario's")
+    p.add_argument("--a-y-max-g", type=float, default=None, metavar="G",
+                   help="add the constraint |a_y| <= G g (paper's linear-region runs: 0.3)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated time [s]")
+    add_out_option(p, "run-out")
+    p.add_argument("--no-plots", action="store_true", help="write the CSV and summary only")
+    p.set_defaults(handler=cmd_run)
+
+
+def _scenario_from_args(args: argparse.Namespace):
+    """The scenario with the command-line overrides applied (each validated, naming its option)."""
+    import dataclasses
+
+    from .models import planner_name
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    changes: dict[str, Any] = {}
+    if args.planner is not None:
+        changes["model"] = planner_name(args.planner, "", "--planner")
+    if args.horizon is not None:
+        if not 1 <= args.horizon <= 200:
+            raise InputError("", "--horizon", "must be an integer from 1 to 200", args.horizon)
+        changes["horizon"] = args.horizon
+    if args.a_y_max_g is not None:
+        changes["a_y_max_mps2"] = check_open_range("--a-y-max-g", args.a_y_max_g, 0.0, 2.0) * 9.81
+    if changes:
+        scenario = scenario.with_planner(**changes)
+    if args.vehicle is not None:
+        scenario = dataclasses.replace(scenario, vehicle=args.vehicle)
+    if args.cg_factor is not None:
+        scenario = dataclasses.replace(scenario, cg_height_factor=check_positive("--cg-factor", args.cg_factor))
+    if args.duration is not None:
+        scenario = dataclasses.replace(scenario, duration_s=check_open_range("--duration", args.duration, 0.0, 600.0))
+    return scenario
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run_label, run_to_dir
+
+    scenario = _scenario_from_args(args)
+    vehicle = load_vehicle_option(scenario.vehicle, scenario.cg_height_factor)
+    out = make_out_dir(args.out)
+    cfg = scenario.planner
+    label = run_label(scenario, vehicle)
+    print(f"Scenario {scenario.name}: {scenario.description}")
+    print(f"  planner {cfg.model}, N = {cfg.horizon}, T_s = {cfg.ts_s:g} s, vehicle {vehicle.name}"
+          + (f", |a_y| <= {cfg.a_y_max_mps2 / 9.81:.2f} g" if cfg.a_y_max_mps2 else "")
+          + f"; {scenario.duration_s:g} s simulated; outputs in {out}/")
+    print("  building the NLP ...", end=" ", flush=True)
+    t0 = time.perf_counter()
+    from .planner import Planner
+
+    planner = Planner(vehicle, cfg)
+    print(f"done in {time.perf_counter() - t0:.1f} s", flush=True)
+    progress = _progress_printer("  ")
+    result = run_to_dir(scenario, vehicle, out, label, progress=progress, plots=not args.no_plots, planner=planner)
+    sm = result.summary
+    if sys.stdout.isatty():
+        print()
+    print(f"  {sm['steps']} steps in {sm['wall_time_s']:.1f} s; solve time median {sm['solve_time_ms']['median']:.1f} ms, "
+          f"p95 {sm['solve_time_ms']['p95']:.1f} ms, max {sm['solve_time_ms']['max']:.1f} ms; "
+          f"{sm['non_converged_steps']} non-converged step(s)")
+    clear = ", ".join(f"{n}: {c:.2f} m" for n, c in zip(result.log.obstacle_names, sm["min_clearance_m"]))
+    print(f"  collision: {'YES' if sm['collision'] else 'no'}; within road: {'yes' if sm['within_road'] else 'NO'}; "
+          f"min clearance {clear or '-'}; peak |a_y| {sm['max_abs_lat_acc_g']:.2f} g")
+    print(f"Wrote {result.csv_path.name}" + "".join(f", {f.name}" for f in result.figures)
+          + f", {label}_summary.json to {out}/")
+    return EXIT_FAILURE if sm["collision"] or not sm["within_road"] else EXIT_OK
+
+
+def _progress_printer(indent: str) -> Callable[[int, int, dict], None]:
+    """A one-line progress display (carriage return), at most about ten updates a second."""
+    state = {"last": 0.0, "decile": -1}
+    tty = sys.stdout.isatty()
+
+    def show(step: int, total: int, row: dict) -> None:
+        now = time.perf_counter()
+        text = (f"{indent}[{'#' * int(30 * step / total):<30}] step {step}/{total}  t = {row['t']:5.1f} s  "
+                f"s = {row['s']:6.1f} m  solve {row['solve_time'] * 1e3:5.1f} ms")
+        if tty:  # redraw one line, about ten times a second
+            if step == total or now - state["last"] >= 0.1:
+                state["last"] = now
+                print("\r" + text, end="", flush=True)
+        elif (decile := 10 * step // total) != state["decile"]:  # a log file: one line per 10 %
+            state["decile"] = decile
+            print(text, flush=True)
+
+    return show
+
+
+# =============================================================================================
 # Subcommand registry  <<< add new subcommands here >>>
 # =============================================================================================
 # Each entry is an ``_add_<name>_parser(subparsers)`` function that builds the subcommand's
@@ -463,7 +582,7 @@ def _write_validate_json(path: Path, vehicle, args: argparse.Namespace, runs: li
 SUBCOMMANDS: list[Callable[[Any], None]] = [
     _add_vehicles_parser,
     _add_validate_parser,
-    # _add_run_parser,
+    _add_run_parser,
     # _add_paper_parser,
 ]
 

@@ -45,7 +45,13 @@ def plot_trajectory(log, road: Road, vehicle, path: Path, edges: tuple[float, fl
     ax.set_ylabel("y [m]")
     ax.set_title(f"{log.scenario}: {log.planner} planner, N = {log.horizon}, {log.vehicle} "
                  f"(obstacles hatched, same colour = same instant)")
-    ax.set_aspect("equal", adjustable="datalim")
+    x_all, y_all = log.column("x"), log.column("y")
+    if np.ptp(y_all) + 10.0 < 0.1 * np.ptp(x_all):
+        # a long straight: equal axes would flatten it; shapes keep their size in data units
+        ax.set_ylim(min(y_all.min(), edges[0]) - 3.0, max(y_all.max(), edges[1]) + 3.0)
+        ax.text(0.99, 0.02, "y axis stretched", transform=ax.transAxes, ha="right", fontsize=7)
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

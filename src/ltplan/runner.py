@@ -1,0 +1,99 @@
+"""Run one scenario to an output folder: per-step CSV (written as the run goes), plots, summary.
+
+Used by ``ltplan run`` and by the paper reproduction. Outputs for a run labelled ``LABEL``:
+
+- ``LABEL.csv``: one row per planner step, columns of :func:`ltplan.simulate.log_units`
+  (documented in the README, "Run log columns"), each header ``name [unit]``;
+- ``LABEL_trajectory.png`` (x/y path with ego and obstacles to scale at a few instants) and
+  ``LABEL_states.png`` (lateral position, yaw rate, speed and steering against s);
+- ``LABEL_summary.json``: the run's key numbers (:func:`summarise`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .csvlog import CsvAppender
+from .planner import Planner
+from .scenario import Scenario
+from .simulate import SimLog, log_units, simulate
+from .vehicle import G, VehicleParams, load_vehicle
+
+
+@dataclass
+class RunOutput:
+    log: SimLog
+    csv_path: Path
+    summary: dict
+    figures: list[Path]
+
+
+def run_label(scenario: Scenario, vehicle: VehicleParams) -> str:
+    return f"{scenario.name}_{scenario.planner.model}_N{scenario.planner.horizon}_{vehicle.name}".replace("@", "_")
+
+
+def scenario_vehicle(scenario: Scenario) -> VehicleParams:
+    return load_vehicle(scenario.vehicle, scenario.cg_height_factor)
+
+
+def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label: str | None = None,
+               progress: Callable[[int, int, dict], None] | None = None, plots: bool = True,
+               planner: Planner | None = None) -> RunOutput:
+    """Simulate ``scenario`` and write its CSV (incrementally), plots and summary into ``out_dir``."""
+    scenario.check_start(vehicle.length_m, vehicle.width_m, scenario.planner.y_buffer_m)
+    label = label or run_label(scenario, vehicle)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    planner = planner or Planner(vehicle, scenario.planner)
+    units = log_units(planner.model, len(scenario.obstacles))
+    csv_path = out_dir / f"{label}.csv"
+    with CsvAppender(csv_path, units) as appender:
+        log = simulate(scenario, vehicle, planner=planner, progress=progress, on_row=appender.append)
+    summary = summarise(log, scenario, vehicle)
+    (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    figures: list[Path] = []
+    if plots and log.n_steps:
+        from .plots.run import plot_states, plot_trajectory
+
+        figures = [out_dir / f"{label}_trajectory.png", out_dir / f"{label}_states.png"]
+        plot_trajectory(log, scenario.road, vehicle, figures[0], (scenario.y_right_edge_m, scenario.y_left_edge_m),
+                        scenario.y_ref_m, [(o.length_m, o.width_m) for o in scenario.obstacles])
+        plot_states(log, figures[1], [o.s0_m for o in scenario.obstacles if o.v_t_mps == 0])
+    if log.interrupted:
+        raise KeyboardInterrupt
+    return RunOutput(log=log, csv_path=csv_path, summary=summary, figures=figures)
+
+
+def summarise(log: SimLog, scenario: Scenario, vehicle: VehicleParams) -> dict:
+    """Key numbers of a run (SI units; solve times in ms)."""
+    if not log.n_steps:
+        return {"steps": 0, "interrupted": log.interrupted}
+    st = log.column("solve_time") * 1e3
+    n_obs = len(scenario.obstacles)
+    lo, hi = scenario.ego_bounds(vehicle.width_m)
+    y_e = log.column("y_e")
+    out = {
+        "scenario": scenario.name, "planner": log.planner, "vehicle": vehicle.name, "horizon": log.horizon,
+        "steps": log.n_steps, "interrupted": log.interrupted,
+        "non_converged_steps": log.n_failed, "fallback_steps": int(log.column("fallback").sum()),
+        "collision": bool(log.collided),
+        "min_ellipse_value": [float(log.column(f"ellipse_{j}").min()) for j in range(n_obs)],
+        "min_clearance_m": [float(log.column(f"clearance_{j}").min()) for j in range(n_obs)],
+        "within_road": bool(np.all((y_e >= lo - 1e-3) & (y_e <= hi + 1e-3))),
+        "max_abs_y_e_m": float(np.abs(y_e).max()),
+        "max_abs_lat_acc_g": float(np.abs(log.column("a_y")).max() / G),
+        "max_abs_yaw_rate_radps": float(np.abs(log.column("yaw_rate")).max()),
+        "final_s_m": float(log.column("s")[-1]), "final_speed_mps": float(log.column("speed")[-1]),
+        "solve_time_ms": {"mean": float(st.mean()), "median": float(np.median(st)),
+                          "p95": float(np.percentile(st, 95)), "max": float(st.max()), "first": float(st[0])},
+        "iterations_mean": float(log.column("iterations").mean()),
+        "wall_time_s": log.wall_time_s,
+    }
+    if "delta" in log.rows[0]:
+        out["max_abs_steer_rad"] = float(np.abs(log.column("delta")).max())
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
