@@ -116,9 +116,21 @@ class Plan:
 class PlannerOCP:
     """The parametric NLP of one planner configuration, built once and solved repeatedly."""
 
-    def __init__(self, vehicle: VehicleParams, config: PlannerConfig):
+    def __init__(self, vehicle: VehicleParams, config: PlannerConfig, codegen: bool = False,
+                 graph: str | None = None):
+        """Build the NLP of ``config`` for ``vehicle``.
+
+        ``codegen``: compile the NLP functions to C (cached, :mod:`ltplan.codegen`); the
+        library's details are in :attr:`compiled`. ``graph``: ``"sx"`` inlines every stage
+        into one expression graph (fastest without code generation), ``"mx"`` keeps one call
+        of the stage function per stage (compact generated code); default ``"mx"`` with
+        code generation, else ``"sx"``.
+        """
         self.vehicle = vehicle
         self.config = config
+        self.codegen = codegen
+        self.graph = graph or ("mx" if codegen else "sx")
+        self.compiled = None
         opts = {"tyre": config.tyre} if config.model == "double_track" else {}
         self.model: VehicleModel = build_model(config.model, vehicle, **opts)
         self._build()
@@ -146,120 +158,139 @@ class PlannerOCP:
             lon = lon * m**2
         return np.array([lat, lon, ca_w])
 
-    def _build(self) -> None:
+    def _stage_function(self) -> tuple[ca.Function, list[float], list[float], int | None]:
+        """The constraints and cost of one stage as an SX function, written once for all k.
+
+        Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
+        (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
+        ``[y_ref, v_ref]``; the obstacle parameters. Outputs: the stage's constraint block and
+        cost. Also returns the block's bounds and the index of the ``a_y`` row (or None).
+        """
         cfg, veh, mod = self.config, self.vehicle, self.model
-        N, nx, nu, ts = cfg.horizon, mod.nx, mod.nu, cfg.ts_s
-        self.x_scale, self.u_scale = self._scales()
+        nx, nu, ts = mod.nx, mod.nu, cfg.ts_s
         dx, du = ca.DM(self.x_scale), ca.DM(self.u_scale)
-        ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
-        i_lat, i_lon, i_ca = 0, 1, 2
+        ix = self.ix
+        i_lat, i_lon = 0, 1
         n_obs = cfg.max_obstacles
-
-        # parameters
-        p_x0 = ca.SX.sym("x0", nx)
-        p_uprev = ca.SX.sym("u_prev", nu)
-        p_kappa = ca.SX.sym("kappa", N + 1)
-        p_ref = ca.SX.sym("ref", 2)  # y_ref [m], v_ref [m/s]
-        p_obs = ca.SX.sym("obs", len(OBSTACLE_FIELDS), max(n_obs, 1))
-        params = ca.vertcat(p_x0, p_uprev, p_kappa, p_ref, ca.vec(p_obs))
-        self._p_sizes = (nx, nu, N + 1, 2, len(OBSTACLE_FIELDS) * max(n_obs, 1))
-
-        xs_bar = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
-        us_bar = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
-        xs = [dx * x for x in xs_bar]
-        us = [du * u for u in us_bar]
-        w_list = []
-        for k in range(N):
-            w_list += [xs_bar[k], us_bar[k]]
-        w_list.append(xs_bar[N])
-        w = ca.vertcat(*w_list)
+        nf = len(OBSTACLE_FIELDS)
+        xk_bar, uk_bar, xn_bar = ca.SX.sym("xk", nx), ca.SX.sym("uk", nu), ca.SX.sym("xn", nx)
+        u_before = ca.SX.sym("u_before", nu)
+        kap_k, kap_n = ca.SX.sym("kappa_k"), ca.SX.sym("kappa_n")
+        ref = ca.SX.sym("ref", 2)  # y_ref [m], v_ref [m/s]
+        obs = ca.SX.sym("obs", nf * max(n_obs, 1))
+        xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
 
         wq = np.array(cfg.weights.q)
         wr = self._input_weights(cfg.weights.r)
         ws = self._input_weights(cfg.weights.s)
         is_dt = cfg.model == "double_track"
-        m, mu = veh.mass_kg, veh.mu
-        L = veh.wheelbase_m
+        m, mu, L = veh.mass_kg, veh.mu, veh.wheelbase_m
+        g, lb, ub = [], [], []
 
-        cost = 0
-        g_init = xs[0] - p_x0
-        g_blocks, lbg_blocks, ubg_blocks = [], [], []
+        def add(expr, lo, hi):
+            g.append(expr)
+            n = int(expr.numel())
+            lb.extend([lo] * n)
+            ub.extend([hi] * n)
+
+        # dynamics (8a): multiple shooting, RK4
+        add((xn - rk4(mod.dynamics, xk, uk, kap_k, ts, cfg.rk4_substeps)) / dx, 0.0, 0.0)
+        # input-rate and input cost (8); steering-rate limit (8i, F11)
+        du_k = uk - u_before
+        cost = ca.sumsqr(ca.sqrt(wr) * du_k) + ca.sumsqr(ca.sqrt(ws) * uk)
+        rate_max = veh.max_steer_rate_radps * ts
+        if cfg.model == "particle":  # psidot = v delta / L: the limit in this model's input
+            add(du_k[i_lat] * L / ca.fmax(xk[ix["v"]], 1.0) / rate_max, -1.0, 1.0)
+        else:
+            add(du_k[i_lat] / rate_max, -1.0, 1.0)
+        outs = dict(zip(mod.output_names, mod.outputs(xk, uk, kap_k)))
+        # traction: friction circle (reference planners) or per-axle ellipse (8h, F10)
+        if is_dt:
+            add(outs["friction_use"], -ca.inf, 1.0)
+            cost += cfg.weights.t * ca.sumsqr(outs["slip_excess"])  # J_alpha, eq. 9, F7
+        else:
+            add((outs["a_x"] ** 2 + outs["a_y"] ** 2) / (mu * G) ** 2, -ca.inf, 1.0)
+        # power limit (8d, F8): F_X max(v, v_min) <= P_max (braking limit: a variable bound)
+        f_x = uk[i_lon] if is_dt else m * uk[i_lon]
+        v_pow = 0.5 * (xk[ix["v"]] + cfg.v_min_power_mps + ca.sqrt((xk[ix["v"]] - cfg.v_min_power_mps) ** 2 + 0.01))
+        add(f_x * v_pow / veh.max_power_W, -ca.inf, 1.0)
+        if cfg.model == "particle":  # the road-wheel angle limit mapped to psidot = v tan(delta_max)/L
+            add(uk[i_lat] * L / (ca.fmax(xk[ix["v"]], 1.0) * math.tan(veh.max_steer_rad)), -1.0, 1.0)
+        i_ay = None
+        if cfg.a_y_max_mps2 is not None:  # optional |a_y| <= a_y,max
+            i_ay = len(lb)
+            add(outs["a_y"] / cfg.a_y_max_mps2, -1.0, 1.0)
+        # curvature condition (8f) at the next node: 1 - kappa y_e > 0
+        add(1 - kap_n * xn[ix["y_e"]], 0.05, ca.inf)
+        # collision ellipses (8e, F9, F12) at the next node, obstacles predicted by eqs. 10-11
+        t_n = xn[ix["x_t"]]
+        for j in range(n_obs):
+            o = dict(zip(OBSTACLE_FIELDS, [obs[j * nf + i] for i in range(nf)]))
+            s_o = o["s0"] + o["v_t"] * t_n + 0.5 * o["a_t"] * t_n**2  # eq. 10
+            y_o = o["y0"] + o["v_n"] * t_n + 0.5 * o["a_n"] * t_n**2  # eq. 11
+            dl = o["dl"] + ts * xn[ix["zeta"]]  # F12
+            ell = ((xn[ix["y_e"]] - y_o) / o["dw"]) ** 2 + ((xn[ix["s"]] - s_o) / dl) ** 2
+            add(o["active"] * (ell - 1.0), 0.0, ca.inf)
+        # output tracking (8): y = [y_e - y_ref, v - v_ref, v - zeta] at nodes 1..N
+        y = ca.vertcat(xn[ix["y_e"]] - ref[0], xn[ix["v"]] - ref[1], xn[ix["v"]] - xn[ix["zeta"]])
+        cost += ca.sumsqr(ca.sqrt(wq) * y)
+        fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs],
+                         [ca.vertcat(*g), cost],
+                         ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs"], ["g", "cost"])
+        return fn, lb, ub, i_ay
+
+    def _build(self) -> None:
+        cfg, mod = self.config, self.model
+        N, nx, nu = cfg.horizon, mod.nx, mod.nu
+        self.x_scale, self.u_scale = self._scales()
+        self.ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
+        self.stage, lb_block, ub_block, i_ay = self._stage_function()
+        self.block_size = len(lb_block)
+        self.n_p = nx + nu + (N + 1) + 2 + len(OBSTACLE_FIELDS) * max(cfg.max_obstacles, 1)
+        self.n_w = N * (nx + nu) + nx
+        self.nlp = self.assemble(ca.SX if self.graph == "sx" else ca.MX)
+        lbg = [np.zeros(nx)]
+        ubg = [np.zeros(nx)]
         for k in range(N):
-            xk, uk, xn = xs[k], us[k], xs[k + 1]
-            # dynamics (8a): multiple shooting, RK4
-            defect = xn - rk4(mod.dynamics, xk, uk, p_kappa[k], ts, cfg.rk4_substeps)
-            g, lb, ub = [defect / dx], [0.0] * nx, [0.0] * nx
-            # input-rate cost and steering-rate limit (8i, F11)
-            u_before = p_uprev if k == 0 else us[k - 1]
-            du_k = uk - u_before
-            cost += ca.sumsqr(ca.sqrt(wr) * du_k) + ca.sumsqr(ca.sqrt(ws) * uk)
-            rate_max = veh.max_steer_rate_radps * ts
-            if cfg.model == "particle":
-                # psidot = v delta / L: the steering-rate limit in this model's input
-                g.append(du_k[i_lat] * L / ca.fmax(xk[ix["v"]], 1.0) / rate_max)
-            else:
-                g.append(du_k[i_lat] / rate_max)
-            lb.append(-1.0)
-            ub.append(1.0)
-            outs = dict(zip(mod.output_names, mod.outputs(xk, uk, p_kappa[k])))
-            # traction: friction circle (reference planners) or per-axle ellipse (8h, F10)
-            if is_dt:
-                g.append(outs["friction_use"])
-                lb += [-ca.inf, -ca.inf]
-                ub += [1.0, 1.0]
-                cost += cfg.weights.t * ca.sumsqr(outs["slip_excess"])  # J_alpha, eq. 9, F7
-            else:
-                g.append((outs["a_x"] ** 2 + outs["a_y"] ** 2) / (mu * G) ** 2)
-                lb.append(-ca.inf)
-                ub.append(1.0)
-            # power and braking limit (8d, F8): F_X max(v, v_min) <= P_max
-            f_x = uk[i_lon] if is_dt else m * uk[i_lon]
-            v_pow = 0.5 * (xk[ix["v"]] + cfg.v_min_power_mps
-                           + ca.sqrt((xk[ix["v"]] - cfg.v_min_power_mps) ** 2 + 0.01))
-            g.append(f_x * v_pow / veh.max_power_W)
-            lb.append(-ca.inf)
-            ub.append(1.0)
-            # particle: the road-wheel angle limit mapped to psidot = v tan(delta_max) / L
-            if cfg.model == "particle":
-                g.append(uk[i_lat] * L / (ca.fmax(xk[ix["v"]], 1.0) * math.tan(veh.max_steer_rad)))
-                lb.append(-1.0)
-                ub.append(1.0)
-            # optional |a_y| <= a_y,max; for the double track a_y = v r is state-only, so it is
-            # imposed from stage 1 on (the initial state is given)
-            if cfg.a_y_max_mps2 is not None:
-                g.append(outs["a_y"] / cfg.a_y_max_mps2)
-                off = is_dt and k == 0
-                lb.append(-ca.inf if off else -1.0)
-                ub.append(ca.inf if off else 1.0)
-            # curvature condition (8f) at the next node: 1 - kappa y_e > 0
-            g.append(1 - p_kappa[k + 1] * xn[ix["y_e"]])
-            lb.append(0.05)
-            ub.append(ca.inf)
-            # collision ellipses (8e, F9, F12) at the next node
-            for j in range(n_obs):
-                o = dict(zip(OBSTACLE_FIELDS, [p_obs[i, j] for i in range(len(OBSTACLE_FIELDS))]))
-                t_k = xn[ix["x_t"]]
-                s_o = o["s0"] + o["v_t"] * t_k + 0.5 * o["a_t"] * t_k**2  # eq. 10
-                y_o = o["y0"] + o["v_n"] * t_k + 0.5 * o["a_n"] * t_k**2  # eq. 11
-                dl = o["dl"] + ts * xn[ix["zeta"]]  # F12
-                ell = ((xn[ix["y_e"]] - y_o) / o["dw"]) ** 2 + ((xn[ix["s"]] - s_o) / dl) ** 2
-                g.append(o["active"] * (ell - 1.0))
-                lb.append(0.0)
-                ub.append(ca.inf)
-            # output tracking (8): y = [y_e, v, v - zeta] at nodes 1..N
-            y = ca.vertcat(xn[ix["y_e"]] - p_ref[0], xn[ix["v"]] - p_ref[1], xn[ix["v"]] - xn[ix["zeta"]])
-            cost += ca.sumsqr(ca.sqrt(wq) * y)
-            g_blocks.append(ca.vertcat(*g))
-            lbg_blocks.append(lb)
-            ubg_blocks.append(ub)
+            lo, hi = np.array(lb_block, dtype=float), np.array(ub_block, dtype=float)
+            if i_ay is not None and k == 0 and cfg.model == "double_track":
+                # a_y = v r of the double track is state-only: not imposed on the given initial state
+                lo[i_ay], hi[i_ay] = -np.inf, np.inf
+            lbg.append(lo)
+            ubg.append(hi)
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.solver = self._make_solver()
+        self._lbx_template, self._ubx_template = self._variable_bounds()
 
-        self.block_size = int(g_blocks[0].numel())
-        g_all = ca.vertcat(g_init / dx, *g_blocks)
-        self.lbg = np.concatenate([np.zeros(nx)] + [np.array(b, dtype=float) for b in lbg_blocks])
-        self.ubg = np.concatenate([np.zeros(nx)] + [np.array(b, dtype=float) for b in ubg_blocks])
-        self.n_w = int(w.numel())
-        self.nlp = {"x": w, "p": params, "f": cost, "g": g_all}
-        ipopt = {
+    def assemble(self, sym) -> dict:
+        """The NLP ``{x, p, f, g}`` from the stage function, in ``sym`` (``ca.SX`` inlines
+        every stage; ``ca.MX`` keeps one call per stage, which keeps generated code small)."""
+        cfg, mod = self.config, self.model
+        N, nx, nu = cfg.horizon, mod.nx, mod.nu
+        w = sym.sym("w", self.n_w)
+        p = sym.sym("p", self.n_p)
+        sw = nx + nu
+        xs = [w[k * sw: k * sw + nx] for k in range(N)] + [w[N * sw:]]
+        us = [w[k * sw + nx: (k + 1) * sw] for k in range(N)]
+        o = 0
+        p_x0 = p[o:o + nx]; o += nx  # noqa: E702
+        p_uprev = p[o:o + nu]; o += nu  # noqa: E702
+        p_kappa = p[o:o + N + 1]; o += N + 1  # noqa: E702
+        p_ref = p[o:o + 2]; o += 2  # noqa: E702
+        p_obs = p[o:]
+        du = ca.DM(self.u_scale)
+        g = [(xs[0] * ca.DM(self.x_scale) - p_x0) / ca.DM(self.x_scale)]
+        cost = 0
+        for k in range(N):
+            u_before = p_uprev if k == 0 else du * us[k - 1]
+            gk, ck = self.stage(xs[k], us[k], xs[k + 1], u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs)
+            g.append(gk)
+            cost += ck
+        return {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
+
+    def ipopt_options(self) -> dict:
+        cfg = self.config
+        return {
             "print_level": 0, "sb": "yes", "max_iter": cfg.max_iter, "tol": cfg.tol,
             "acceptable_tol": 1e-4, "acceptable_iter": 5, "max_cpu_time": cfg.max_cpu_time_s,
             "mu_strategy": "adaptive", "nlp_scaling_method": "gradient-based",
@@ -267,11 +298,16 @@ class PlannerOCP:
             "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
             "warm_start_mult_bound_push": 1e-6, "warm_start_slack_bound_push": 1e-6,
         }
-        self._ipopt_cold = dict(ipopt)
-        self.solver = ca.nlpsol("planner", "ipopt", self.nlp,
-                                {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
-        self.ix = ix
-        self._lbx_template, self._ubx_template = self._variable_bounds()
+
+    def _make_solver(self) -> ca.Function:
+        opts = {"ipopt": self.ipopt_options(), "print_time": False, "error_on_fail": False}
+        solver = ca.nlpsol("planner", "ipopt", self.nlp, opts)
+        if not self.codegen:
+            return solver
+        from .codegen import compile_solver
+
+        self.compiled = compile_solver(solver, f"ltplan_{self.config.model}_N{self.config.horizon}")
+        return ca.nlpsol("planner", "ipopt", str(self.compiled.path), opts)
 
     def _variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         veh, mod, cfg = self.vehicle, self.model, self.config

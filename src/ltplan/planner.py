@@ -39,10 +39,11 @@ class PlanResult:
 class Planner:
     """Receding-horizon wrapper around :class:`PlannerOCP` with primal-dual warm start."""
 
-    def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True):
+    def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True,
+                 codegen: bool = False):
         self.vehicle = vehicle
         self.config = config
-        self.ocp = PlannerOCP(vehicle, config)
+        self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
         self.model = self.ocp.model
         self.warm_start = warm_start
         self._step_fn = self.model.rk4_step(config.ts_s, config.rk4_substeps)

@@ -1,0 +1,73 @@
+"""C code generation of NLP solvers, compiled once and cached on disk.
+
+CasADi writes the NLP's functions and all their derivatives as C (``generate_dependencies``);
+gcc compiles them into a shared library that IPOPT then calls instead of CasADi's virtual
+machine. The library is cached under ``$LTPLAN_CACHE`` (default ``~/.cache/ltplan``), keyed by
+the SHA-256 of the generated source and the compiler flags, so the compile is paid once per
+distinct problem (and reported), never inside the planning loop.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+#: gcc flags: -O1 compiles the large derivative code several times faster than -O2/-O3 for a
+#: few per cent of run time.
+CFLAGS = ("-O1", "-fPIC", "-shared")
+
+
+@dataclass(frozen=True)
+class CompiledLibrary:
+    """A compiled solver library: where it is, whether it came from the cache, compile time."""
+
+    path: Path
+    cached: bool
+    compile_time_s: float
+    source_kb: int
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("LTPLAN_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache"), "ltplan")
+    path = Path(root) / "solvers"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def compiler_available() -> bool:
+    return shutil.which(os.environ.get("CC", "gcc")) is not None
+
+
+def compile_solver(solver: ca.Function, name: str) -> CompiledLibrary:
+    """Generate C for ``solver``'s NLP functions and compile it, or reuse the cached library."""
+    cc = os.environ.get("CC", "gcc")
+    with tempfile.TemporaryDirectory(prefix="ltplan-cg-") as tmp:
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)  # generate_dependencies writes into the working directory
+            solver.generate_dependencies(f"{name}.c")
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp) / f"{name}.c"
+        text = src.read_bytes()
+        digest = hashlib.sha256(text + " ".join((cc,) + CFLAGS).encode()).hexdigest()[:20]
+        target = cache_dir() / f"{name}_{digest}.so"
+        if target.exists():
+            return CompiledLibrary(target, True, 0.0, len(text) // 1024)
+        t0 = time.perf_counter()
+        partial = target.with_suffix(f".{os.getpid()}.tmp")
+        proc = subprocess.run([cc, *CFLAGS, str(src), "-o", str(partial)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            partial.unlink(missing_ok=True)
+            raise RuntimeError(f"compiling the {name} solver failed: {proc.stderr.strip()[:500]}")
+        os.replace(partial, target)  # atomic: concurrent runs never load a half-written file
+        return CompiledLibrary(target, False, time.perf_counter() - t0, len(text) // 1024)
