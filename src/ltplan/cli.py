@@ -522,8 +522,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = _scenario_from_args(args)
     vehicle = load_vehicle_option(scenario.vehicle, scenario.cg_height_factor)
-    out = make_out_dir(args.out)
     cfg = scenario.planner
+    scenario.check_start(vehicle.length_m, vehicle.width_m, cfg.y_buffer_m)
+    out = make_out_dir(args.out)
     label = run_label(scenario, vehicle)
     print(f"Scenario {scenario.name}: {scenario.description}")
     print(f"  planner {cfg.model}, N = {cfg.horizon}, T_s = {cfg.ts_s:g} s, vehicle {vehicle.name}"

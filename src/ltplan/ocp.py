@@ -158,8 +158,11 @@ class PlannerOCP:
             lon = lon * m**2
         return np.array([lat, lon, ca_w])
 
-    def _stage_function(self) -> tuple[ca.Function, list[float], list[float], int | None]:
-        """The constraints and cost of one stage as an SX function, written once for all k.
+    def stage_function(self, sym=ca.SX) -> tuple[ca.Function, list[float], list[float], int | None]:
+        """The constraints and cost of one stage as a function, written once for all k.
+
+        ``sym`` is the symbol type of the stage's own expressions (``ca.SX`` for ltplan's
+        solvers; ``ca.MX`` gives the MX expression graph of a paper-style Opti formulation).
 
         Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
         (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
@@ -173,11 +176,11 @@ class PlannerOCP:
         i_lat, i_lon = 0, 1
         n_obs = cfg.max_obstacles
         nf = len(OBSTACLE_FIELDS)
-        xk_bar, uk_bar, xn_bar = ca.SX.sym("xk", nx), ca.SX.sym("uk", nu), ca.SX.sym("xn", nx)
-        u_before = ca.SX.sym("u_before", nu)
-        kap_k, kap_n = ca.SX.sym("kappa_k"), ca.SX.sym("kappa_n")
-        ref = ca.SX.sym("ref", 2)  # y_ref [m], v_ref [m/s]
-        obs = ca.SX.sym("obs", nf * max(n_obs, 1))
+        xk_bar, uk_bar, xn_bar = sym.sym("xk", nx), sym.sym("uk", nu), sym.sym("xn", nx)
+        u_before = sym.sym("u_before", nu)
+        kap_k, kap_n = sym.sym("kappa_k"), sym.sym("kappa_n")
+        ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
+        obs = sym.sym("obs", nf * max(n_obs, 1))
         xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
 
         wq = np.array(cfg.weights.q)
@@ -244,7 +247,7 @@ class PlannerOCP:
         N, nx, nu = cfg.horizon, mod.nx, mod.nu
         self.x_scale, self.u_scale = self._scales()
         self.ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
-        self.stage, lb_block, ub_block, i_ay = self._stage_function()
+        self.stage, lb_block, ub_block, i_ay = self.stage_function()
         self.block_size = len(lb_block)
         self.n_p = nx + nu + (N + 1) + 2 + len(OBSTACLE_FIELDS) * max(cfg.max_obstacles, 1)
         self.n_w = N * (nx + nu) + nx

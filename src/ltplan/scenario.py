@@ -90,14 +90,29 @@ def load_scenario(spec: str | Path) -> Scenario:
     return parse_scenario(load_toml(path), path.name)
 
 
+#: The keys of every table of a scenario file, checked before reading (see ``Table.expect``), so
+#: that a misspelt required key is reported as unknown ("did you mean"), not as missing.
+FILE_KEYS = {
+    "scenario": ("name", "description", "duration_s"),
+    "road": ("kind", "length_m", "radius_m", "arc_length_m", "lead_in_m", "lead_out_m", "direction",
+             "x_m", "y_m", "smoothing", "lane_centre_m", "right_edge_m", "left_edge_m"),
+    "ego": ("s0_m", "y0_m", "speed_mps", "reference_speed_mps"),
+    "vehicle": ("preset", "file", "cg_height_factor"),
+    "planner": ("model", "horizon", "ts_s", "a_y_max_g", "tyre", "y_buffer_m", "max_iter", "max_cpu_time_s",
+                "weights"),
+    "obstacle": ("name", "length_m", "width_m", "s0_m", "y0_m", "v_t_mps", "v_n_mps", "a_t_mps2", "a_n_mps2"),
+}
+WEIGHT_KEYS = ("q", "r", "s", "t")
+
+
 def parse_scenario(data: dict, src: str) -> Scenario:
     """Build a :class:`Scenario` from parsed TOML (``src`` names the file in messages)."""
-    top = Table(data, src)
-    meta = top.table("scenario")
-    road_t, ego_t = top.table("road"), top.table("ego")
-    veh_t = top.table("vehicle", required=False) or Table({}, src, "vehicle")
-    plan_t = top.table("planner", required=False) or Table({}, src, "planner")
-    obstacle_ts = top.tables("obstacle")
+    top = Table(data, src).expect(tuple(FILE_KEYS))
+    meta = top.table("scenario", keys=FILE_KEYS["scenario"])
+    road_t, ego_t = top.table("road", keys=FILE_KEYS["road"]), top.table("ego", keys=FILE_KEYS["ego"])
+    veh_t = top.table("vehicle", required=False, keys=FILE_KEYS["vehicle"]) or Table({}, src, "vehicle")
+    plan_t = top.table("planner", required=False, keys=FILE_KEYS["planner"]) or Table({}, src, "planner")
+    obstacle_ts = [t.expect(FILE_KEYS["obstacle"]) for t in top.tables("obstacle")]
     top.finish()
 
     name = meta.string("name")
@@ -166,7 +181,9 @@ def _parse_road(t: Table) -> Road:
     except InputError as exc:
         if exc.source:
             raise
-        raise t.error(exc.field, exc.reason, exc.value) from None
+        # SplineRoad names its arguments; report the file's keys
+        key = {"x_points": "x_m", "y_points": "y_m"}.get(exc.field, exc.field)
+        raise t.error(key, exc.reason, exc.value) from None
 
 
 def _parse_planner(t: Table) -> PlannerConfig:
@@ -178,7 +195,7 @@ def _parse_planner(t: Table) -> PlannerConfig:
     y_buffer = t.number("y_buffer_m", 0.15, nonnegative=True, hi=5.0)
     max_iter = t.integer("max_iter", 200, lo=1, hi=100000)
     cpu = t.number("max_cpu_time_s", 5.0, positive=True)
-    wt = t.table("weights", required=False)
+    wt = t.table("weights", required=False, keys=WEIGHT_KEYS)
     weights = Weights()
     if wt is not None:
         weights = Weights(
