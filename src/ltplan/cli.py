@@ -6,6 +6,7 @@ Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
     ltplan vehicles suv [--cg-factor F]   every parameter of one vehicle (preset or .toml file)
     ltplan validate [options]             Experiment 1 (paper Fig. 4): planner model vs 8-DOF model
     ltplan run SCENARIO [options]         one scenario through a planner, receding horizon
+    ltplan paper [options]                reproduce the paper's experiments 1-4 with a report
 
 Conventions every subcommand follows:
 
@@ -573,6 +574,67 @@ def _progress_printer(indent: str) -> Callable[[int, int, dict], None]:
 
 
 # =============================================================================================
+# ltplan paper
+# =============================================================================================
+
+def _add_paper_parser(subparsers) -> None:
+    p = _make_subparser(
+        subparsers, "paper", help="reproduce all of the paper's results (experiments 1-4) with a report",
+        description=(
+            "Reproduce the results of Ahmed & Shim on built-in defaults: experiment 1 (sine steer,\n"
+            "Fig. 4), experiments 2 and 3 (the paper scenario at N = 25 with |a_y| <= 0.3 g and at\n"
+            "N = 13 without it; particle, kinematic and the new planner with the SUV at 0.95 and\n"
+            "1.05 h_cg; Figs. 7-10) and experiment 4 (solve-time table beside the paper's Table 1).\n"
+            "Checks the paper's five findings and states, with the numbers, whether each reproduced.\n\n"
+            "Writes into --out: every run's CSV (written as it goes), fig4/7/8/9/10 PNGs, report.md,\n"
+            "a self-contained report.html and summary.json (the numbers behind every claim).\n"
+            "The first run compiles the planners' NLPs to C (about 2 minutes; cached afterwards)."),
+        epilog=("examples:\n  ltplan paper\n  ltplan paper --out my-results --no-codegen\n  ltplan paper --quick\n\n"
+                "exit status: 0 done (findings reproduced or not), 1 a run collided, 2 bad input, 130 interrupted"))
+    add_out_option(p, "paper-out")
+    p.add_argument("--quick", action="store_true",
+                   help="shortened runs (11 s scenario, one sine-steer amplitude): a smoke test, not the reproduction")
+    p.add_argument("--no-codegen", action="store_true",
+                   help="do not compile the planner NLPs to C (no compile wait; slower solves in the timing table)")
+    p.add_argument("--baseline-steps", type=int, default=40, metavar="K",
+                   help="time the paper-style baseline (Opti, MX, no expand, no codegen) on the first K steps "
+                        "of each run for the timing table; 0 to skip")
+    p.set_defaults(handler=cmd_paper)
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .experiments.paper import run_paper
+    from .report import write_report
+
+    if not 0 <= args.baseline_steps <= 1000:
+        raise InputError("", "--baseline-steps", "must be from 0 to 1000", args.baseline_steps)
+    out = make_out_dir(args.out)
+    print(f"Reproducing Ahmed & Shim (experiments 1-4){' in QUICK mode' if args.quick else ''}; outputs in {out}/")
+    res = run_paper(out, quick=args.quick, codegen=not args.no_codegen, progress=lambda m: print(m, flush=True),
+                    step_progress=_progress_printer("      "), baseline_steps=args.baseline_steps)
+    if sys.stdout.isatty():
+        print()
+    print("Writing figures and report ...", flush=True)
+    command = (f"ltplan paper --out {args.out}" + (" --quick" if args.quick else "")
+               + (" --no-codegen" if args.no_codegen else "") + f" --baseline-steps {args.baseline_steps}")
+    summary = write_report(res, command=command)
+    print("\nFindings:")
+    for f in summary["findings"]:
+        print(f"  {f['id']}. {f['verdict'].upper():15s} {f['claim']}")
+    print("\nSolve time per step (ms, this machine) vs the paper's Table 1:")
+    rows = [[t["planner"], t["horizon"], f"{t['mean_ms']:.1f}", f"{t['median_ms']:.1f}", f"{t['p95_ms']:.1f}",
+             f"{t['paper_mean_ms']:.0f}", f"{t['speedup_vs_paper']:.0f}x",
+             f"{t['paper_style_mean_ms']:.1f}" if "paper_style_mean_ms" in t else "-"] for t in summary["timing"]]
+    print(format_table(["planner", "N", "mean", "median", "p95", "paper mean", "paper/ltplan", "paper-style here"], rows))
+    print(f"\nDone in {res.wall_time_s:.0f} s (compiling {res.compile_time_s:.0f} s). Report: {out}/report.html, "
+          f"{out}/report.md; numbers: {out}/summary.json")
+    if res.interrupted:
+        raise KeyboardInterrupt
+    collided = any(r.summary["collision"] for r in res.runs)
+    return EXIT_FAILURE if collided else EXIT_OK
+
+
+# =============================================================================================
 # Subcommand registry  <<< add new subcommands here >>>
 # =============================================================================================
 # Each entry is an ``_add_<name>_parser(subparsers)`` function that builds the subcommand's
@@ -584,7 +646,7 @@ SUBCOMMANDS: list[Callable[[Any], None]] = [
     _add_vehicles_parser,
     _add_validate_parser,
     _add_run_parser,
-    # _add_paper_parser,
+    _add_paper_parser,
 ]
 
 

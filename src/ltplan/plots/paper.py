@@ -1,0 +1,143 @@
+"""The paper's figures: Fig. 4 (sine steer), Figs. 7/9 (planner states), Figs. 8/10 (new planner's
+load transfer and tyre forces). Each function draws from logs (:class:`~ltplan.simulate.SimLog`)
+or results, never from solver objects.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Rectangle
+
+from ..experiments.paper import WHEELS, equivalent_steer
+from ..models.double_track import planner_tyre
+from ..tires import evaluate
+
+RUN_STYLES = {"particle": ("tab:green", "-"), "kinematic": ("tab:orange", "-"),
+              "new 0.95 h_cg": ("tab:blue", "-"), "new 1.05 h_cg": ("tab:red", "--")}
+WHEEL_COLOURS = {"fl": "tab:blue", "fr": "tab:red", "rl": "tab:green", "rr": "tab:purple"}
+DEG = 180.0 / math.pi
+
+
+def plot_fig4(results: list, path: Path) -> None:
+    """Fig. 4: planner model vs 8-DOF model in the sine steer, one row per amplitude."""
+    cols = [("yaw_rate", "yaw rate [deg/s]", DEG), ("lat_acc", "lateral acc. [m/s$^2$]", 1.0),
+            ("v_y", "lateral velocity [m/s]", 1.0), ("roll", "roll angle [deg]", DEG)]
+    fig, axes = plt.subplots(len(results), len(cols), figsize=(16, 3.4 * len(results)), squeeze=False)
+    for row, res in zip(axes, results):
+        for ax, (key, label, scale) in zip(row, cols):
+            ax.plot(res.t, res.eight_dof[key] * scale, "-", color="tab:blue", label="8-DOF (Magic Formula)")
+            ax.plot(res.t, res.planner[key] * scale, "--", color="tab:orange", label="planner model (6)")
+            title = label.split(" [")[0]
+            if key in res.nrmse:
+                title += f"  (NRMSE {100 * res.nrmse[key]:.1f} %)"
+            ax.set_title(title, fontsize=9)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        row[0].annotate(f"A = {res.amplitude_rad * DEG:.2f} deg, peak {res.peak_lat_acc_g:.2f} g",
+                        xy=(0.02, 0.04), xycoords="axes fraction", fontsize=8)
+        for ax in row:
+            ax.set_xlabel("t [s]")
+    axes[0][0].legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"Fig. 4: 8-DOF vs planner model (6), {results[0].frequency_hz:g} Hz sine steer at "
+                 f"{results[0].speed_mps:g} m/s ({results[0].vehicle})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _obstacle_patches(ax, scenario, vehicle_length: float, logs) -> None:
+    """Obstacles on a y-s plot: the static ones, and each moving one where the ego meets it."""
+    log = logs[0]
+    for j, o in enumerate(scenario.obstacles):
+        s_ego, s_obs = log.column("s"), log.column(f"obs{j}_s")
+        k = int(np.argmin(np.abs(s_ego - s_obs)))
+        s_c, y_c = s_obs[k], log.column(f"obs{j}_y_e")[k]
+        ax.add_patch(Rectangle((s_c - o.length_m / 2, y_c - o.width_m / 2), o.length_m, o.width_m,
+                               fc="0.6", ec="k", hatch="//", zorder=3))
+        note = o.name if o.v_t_mps == 0 and o.v_n_mps == 0 else f"{o.name} (where passed, t = {log.column('t')[k]:.1f} s)"
+        ax.annotate(note, (s_c, y_c + o.width_m / 2 + 0.2), fontsize=7, ha="center")
+
+
+def plot_planner_states(runs, scenario, path: Path, title: str) -> None:
+    """Figs. 7/9: Y position, yaw rate, velocity and steering against s, all runs overlaid."""
+    fig, axes = plt.subplots(4, 1, figsize=(11, 11), sharex=True)
+    for r in runs:
+        colour, style = RUN_STYLES.get(r.label, ("k", "-"))
+        s = r.log.column("s")
+        steer = equivalent_steer(r.log, r.vehicle)
+        label = r.label + (" (equivalent steer)" if r.model == "particle" else "")
+        axes[0].plot(s, r.log.column("y_e"), style, color=colour, label=r.label)
+        axes[1].plot(s, r.log.column("yaw_rate"), style, color=colour, label=r.label)
+        axes[2].plot(s, r.log.column("speed"), style, color=colour, label=r.label)
+        axes[3].plot(s, steer * DEG, style, color=colour, label=label)
+    _obstacle_patches(axes[0], scenario, runs[0].vehicle.length_m, [r.log for r in runs])
+    lo, hi = scenario.y_right_edge_m, scenario.y_left_edge_m
+    axes[0].axhline(lo, color="k", lw=0.8)
+    axes[0].axhline(hi, color="k", lw=0.8)
+    axes[0].axhline(0.5 * (lo + hi), color="k", lw=0.6, ls="--")
+    for ax, lab in zip(axes, ("Y position y_e [m]", "yaw rate [rad/s]", "velocity [m/s]", "steering angle [deg]")):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[3].legend(fontsize=8)
+    axes[-1].set_xlabel("s [m]")
+    axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_load_transfer(runs, path: Path, title: str, s_window: tuple[float, float] | None = None) -> None:
+    """Figs. 8/10: the new planner's wheel loads, load transfer, and lateral force vs slip angle
+    on the eq. 7 tyre curve with its 0.85 alpha0 / 1.75 alpha0 corners."""
+    fig = plt.figure(figsize=(15, 10))
+    grid = fig.add_gridspec(3, 4)
+    ax_fz = fig.add_subplot(grid[0, :2])
+    ax_dfz = fig.add_subplot(grid[0, 2:])
+    tyre_axes = [fig.add_subplot(grid[1 + i // 2, 2 * (i % 2): 2 * (i % 2) + 2]) for i in range(4)]
+    styles = ("-", "--")
+    for r, style in zip(runs, styles):
+        s = r.log.column("s")
+        mask = np.ones_like(s, bool) if s_window is None else (s >= s_window[0]) & (s <= s_window[1])
+        for w in WHEELS:
+            ax_fz.plot(s[mask], r.log.column(f"Fz_{w}")[mask] / 1e3, style, color=WHEEL_COLOURS[w],
+                       label=f"{w}, {r.label}")
+        ax_dfz.plot(s[mask], r.log.column("dFz_f")[mask] / 1e3, style, color="tab:blue", label=f"front, {r.label}")
+        ax_dfz.plot(s[mask], r.log.column("dFz_r")[mask] / 1e3, style, color="tab:red", label=f"rear, {r.label}")
+        for ax, w in zip(tyre_axes, WHEELS):
+            ax.plot(np.degrees(r.log.column(f"alpha_{w}")[mask]), r.log.column(f"fy_{w}")[mask] / 1e3,
+                    "o" if style == "-" else "x", ms=3, color=WHEEL_COLOURS[w], alpha=0.7, label=r.label)
+    vehicle = runs[0].vehicle
+    st = planner_tyre(vehicle)
+    fz_static = dict(zip(WHEELS, [*vehicle.static_wheel_loads_N()[:1] * 2, *vehicle.static_wheel_loads_N()[1:] * 2]))
+    for ax, w in zip(tyre_axes, WHEELS):
+        fz_all = np.concatenate([r.log.column(f"Fz_{w}") for r in runs])
+        for fz, ls in ((fz_static[w], "-"), (float(fz_all.min()), ":"), (float(fz_all.max()), "-.")):
+            a0 = float(st.alpha0(fz, vehicle.mu))
+            alpha = np.linspace(-2.5 * a0, 2.5 * a0, 300)
+            fy = evaluate(st.exact_fy, alpha, np.full_like(alpha, fz))
+            ax.plot(np.degrees(alpha), fy / 1e3, ls, color="k", lw=0.9, label=f"eq. 7 at Fz = {fz / 1e3:.1f} kN")
+            for corner in (0.85, 1.75):
+                for sign in (-1, 1):
+                    c = sign * corner * a0
+                    ax.plot(np.degrees(c), float(evaluate(st.exact_fy, c, fz)) / 1e3, "s", color="k", ms=4)
+        ax.set_title(f"{w}: lateral force vs slip angle (squares: 0.85 and 1.75 alpha0)", fontsize=9)
+        ax.set_xlabel("slip angle [deg]")
+        ax.set_ylabel("f_y [kN]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right")
+    ax_fz.set_ylabel("vertical load Fz [kN]")
+    ax_fz.set_xlabel("s [m]")
+    ax_fz.legend(fontsize=6, ncol=2)
+    ax_fz.grid(alpha=0.3)
+    ax_dfz.set_ylabel("lateral load transfer dFz [kN]")
+    ax_dfz.set_xlabel("s [m]")
+    ax_dfz.legend(fontsize=7)
+    ax_dfz.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,345 @@
+"""The paper-reproduction report: ``report.md``, a self-contained ``report.html`` and ``summary.json``.
+
+The report is built once as a list of blocks (headings, paragraphs, tables, figures) and
+rendered twice, to Markdown and to HTML (figures embedded as base64 PNG), so the two never
+disagree. ``summary.json`` holds the numbers behind every claim of the report.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+import math
+import os
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi
+import numpy as np
+
+from . import __version__
+from .experiments.paper import CRITERIA, EXPERIMENTS, PAPER_TABLE1, PLANNER_RUNS, PaperResults, check_findings, timing_table
+from .models.double_track import planner_tyre
+from .ocp import Weights
+from .vehicle import G
+
+
+@dataclass
+class Block:
+    kind: str            # "h1" | "h2" | "h3" | "p" | "table" | "figure" | "pre"
+    text: str = ""
+    rows: list | None = None
+    headers: list | None = None
+    path: str = ""
+
+
+# ------------------------------------------------------------------------------------------
+# machine
+# ------------------------------------------------------------------------------------------
+
+def machine_description() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "casadi": casadi.__version__, "numpy": np.__version__}
+
+
+# ------------------------------------------------------------------------------------------
+# content
+# ------------------------------------------------------------------------------------------
+
+def _fmt(x, digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return "-"
+        return f"{x:.{digits}g}" if abs(x) < 1e4 else f"{x:.0f}"
+    return str(x)
+
+
+def parameter_rows(res: PaperResults) -> list[list[str]]:
+    """Every parameter value used, with its unit and where it comes from."""
+    veh = res.runs[0].vehicle if res.runs else None
+    from .vehicle import load_vehicle
+
+    suv = load_vehicle("suv")
+    st = planner_tyre(suv)
+    sc = res.scenario
+    w = Weights()
+    rows = [
+        ["vehicle", "SUV preset (E-class SUV)", "", "CarSim 2019/2020 E-Class SUV (vehicles.md)"],
+        ["total / sprung mass", f"{suv.mass_kg:g} / {suv.sprung_mass_kg:g}", "kg", "CarSim"],
+        ["yaw inertia; sprung roll inertia", f"{suv.yaw_inertia_kgm2:g}; {suv.roll_inertia_sprung_kgm2:g}", "kg m^2", "CarSim"],
+        ["l_f; l_r", f"{suv.l_f_m:g}; {suv.l_r_m:g}", "m", "CarSim"],
+        ["CG height h_cg (variants 0.95 / 1.05 h_cg)",
+         f"{suv.h_cg_m:g} ({0.95 * suv.h_cg_m:.4g} / {1.05 * suv.h_cg_m:.4g})", "m", "CarSim; variants: paper"],
+        ["roll-centre heights front / rear", f"{suv.h_rc_front_m:g} / {suv.h_rc_rear_m:g}", "m", "assumed (vehicles.md)"],
+        ["track front / rear", f"{suv.track_front_m:g} / {suv.track_rear_m:g}", "m", "assumed (vehicles.md)"],
+        ["roll stiffness front / rear", f"{suv.roll_stiffness_front_Nm_per_rad:g} / {suv.roll_stiffness_rear_Nm_per_rad:g}",
+         "N m/rad", "assumed (vehicles.md)"],
+        ["roll damping front / rear", f"{suv.roll_damping_front_Nms_per_rad:g} / {suv.roll_damping_rear_Nms_per_rad:g}",
+         "N m s/rad", "assumed (vehicles.md)"],
+        ["wheel radius; spin inertia", f"{suv.wheel_radius_m:g}; {suv.wheel_inertia_kgm2:g}", "m; kg m^2", "assumed"],
+        ["max power P_max", f"{suv.max_power_W / 1e3:g}", "kW", "chosen (spec section 6)"],
+        ["max road-wheel angle; rate", f"{suv.max_steer_rad:g}; {suv.max_steer_rate_radps:g}", "rad; rad/s",
+         "chosen (spec section 6)"],
+        ["road friction mu", f"{suv.mu:g}", "-", "chosen (dry road)"],
+        ["tyre", "Magic Formula 5.2, passenger_car.tir", "", "lateral: chosen (paper's peak law); long./combined: ADAMS sample"],
+        ["p_Cy1, p_Dy1, p_Dy2, p_Ey1, p_Ky1, p_Ky2",
+         f"{suv.tyre.pcy1:g}, {suv.tyre.pdy1:g}, {suv.tyre.pdy2:g}, {suv.tyre.pey1:g}, {suv.tyre.pky1:g}, {suv.tyre.pky2:g}",
+         "-", "chosen (vehicles.md)"],
+        ["eq. 7 c1, c2 (fit of K_y over Fz in "
+         f"[{st.fit_range_N[0]:.0f}, {st.fit_range_N[1]:.0f}] N)", f"{st.c1:.5g}, {st.c2:.4g}", "1/rad, 1/(N rad)",
+         f"least squares (max error {100 * st.fit_max_rel_error:.1f} %)"],
+        ["sample time T_s", f"{sc.planner.ts_s:g}", "s", "paper"],
+        ["horizons N", "25 (exp. 2), 13 (exp. 3)", "-", "paper"],
+        ["lateral limit (exp. 2)", "0.3", "g", "paper"],
+        ["Q (y_e, v, v - zeta)", ", ".join(f"{x:g}" for x in w.q), "-", "chosen (spec section 6)"],
+        ["R (delta, F_X, u_CA)", ", ".join(f"{x:g}" for x in w.r), "-", "chosen (spec section 6)"],
+        ["S (delta, F_X, u_CA)", ", ".join(f"{x:g}" for x in w.s), "-", "chosen (spec section 6)"],
+        ["T (J_alpha)", f"{w.t:g}", "1/rad^2", "chosen (spec section 6)"],
+        ["reference planners' weights", "R, S converted by psidot = v_ref delta / L, a = F_X / m", "", "chosen"],
+        ["lateral buffer y_buffer", f"{sc.planner.y_buffer_m:g}", "m", "paper"],
+        ["road", f"straight, edges {sc.y_right_edge_m:g} / {sc.y_left_edge_m:g}, lane centre {sc.y_ref_m:g}", "m",
+         "chosen (two 3.5 m lanes)"],
+        ["ego start; reference speed", f"s = {sc.ego_s0_m:g} m, v = {sc.ego_speed_mps:g}; {sc.v_ref_mps:g}", "m/s", "paper"],
+        ["ego size", f"{suv.length_m:g} x {suv.width_m:g}", "m", "chosen"],
+    ]
+    for o in sc.obstacles:
+        rows.append([f"obstacle '{o.name}'", f"s0 = {o.s0_m:g}, y = {o.y0_m:g}, v_t = {o.v_t_mps:g} m/s, "
+                     f"{o.length_m:g} x {o.width_m:g} m", "m", "chosen (experiments.md)"])
+    rows.append(["simulated time", f"{sc.duration_s:g}", "s", "chosen"])
+    del veh
+    return rows
+
+
+def build_blocks(res: PaperResults, findings: list[dict], timing: list[dict], figures: dict[str, str],
+                 machine: dict, command: str) -> list[Block]:
+    b: list[Block] = []
+    b.append(Block("h1", "ltplan: reproduction of Ahmed & Shim, 'Consideration of Vehicle Characteristics on the "
+                         "Motion Planner Algorithm'"))
+    b.append(Block("p", f"Generated {_dt.datetime.now().isoformat(timespec='seconds')} by ltplan {__version__} "
+                        f"(`{command}`), in {res.wall_time_s:.0f} s on {machine['cpu']} ({machine['cores']} cores)"
+                        + (f", of which {res.compile_time_s:.0f} s compiling planner NLPs to C (cached for later runs)"
+                           if res.compile_time_s else "") + "."
+                        + (" QUICK MODE: shortened runs; not the full reproduction." if res.quick else "")
+                        + (" INTERRUPTED: only the runs finished before Ctrl-C are reported." if res.interrupted else "")))
+    b.append(Block("h2", "What was run"))
+    b.append(Block("p", "Experiment 1: 0.5 Hz sine steer at 20 m/s, planner model (6) against the 8-DOF model with "
+                        "Magic Formula tyres (Fig. 4). Experiments 2 and 3: the paper scenario (static car in the ego "
+                        "lane, oncoming car), particle, kinematic and the new planner with the SUV at 0.95 and 1.05 "
+                        "h_cg, at N = 25 with |a_y| <= 0.3 g (Figs. 7, 8) and at N = 13 without it (Figs. 9, 10); "
+                        "each planner propagates its own model (no tracking controller, as in the paper). "
+                        "Experiment 4: solve times of experiments 2 and 3 (Table 1)."
+                        + (" Planner NLPs compiled to C (generated by CasADi, gcc -O1)." if res.codegen else
+                           " Planner NLPs evaluated by CasADi's virtual machine (no code generation).")))
+    b.append(Block("h2", "Findings"))
+    rows = [[f"{f['id']}", f["claim"], f["verdict"].upper(), f.get("criteria", "")] for f in findings]
+    b.append(Block("table", headers=["#", "paper's finding", "verdict", "criterion (chosen)"], rows=rows))
+    for f in findings:
+        b.append(Block("h3", f"Finding {f['id']}: {f['verdict']}"))
+        b.append(Block("pre", json.dumps(f["numbers"], indent=2, default=_json_default)))
+    b.extend(_finding_notes(findings))
+
+    b.append(Block("h2", "Experiment 1: planner model vs 8-DOF model (Fig. 4)"))
+    b.append(Block("table", headers=["amplitude", "A [rad]", "peak a_y 8-DOF [g]", "peak a_y planner [g]",
+                                      "NRMSE yaw rate", "NRMSE a_y", "NRMSE v_y", "goal (yaw rate)", "met"],
+                   rows=[[r["label"], _fmt(r["amplitude_rad"], 4), _fmt(r["peak_lat_acc_g_8dof"]),
+                          _fmt(r["peak_lat_acc_g_planner"]), f"{100 * r['nrmse_yaw_rate']:.1f} %",
+                          f"{100 * r['nrmse_lat_acc']:.1f} %", f"{100 * r['nrmse_v_y']:.1f} %",
+                          f"<= {100 * r['goal_nrmse_yaw_rate']:g} %", _fmt(bool(r["goal_met"]))]
+                         for r in res.sine_steer]))
+    b.append(Block("p", "NRMSE = RMS(planner - 8-DOF) / RMS(8-DOF) over the run (1 period + 2 s settle). Near the "
+                        "limit the planner model is stiffer than the 8-DOF model: the Magic Formula curve of this tyre "
+                        "(p_Cy1 = 1.3, p_Ey1 = -1) rounds off well before eq. 7's 0.85 alpha0 corner (0.73 F_peak "
+                        "at 0.85 alpha0 against eq. 7's 0.85 F_peak) and peaks at about 2.4 alpha0, and the planner's "
+                        "steady-state load transfer leads the 8-DOF model's dynamic roll."))
+    if "fig4" in figures:
+        b.append(Block("figure", "Fig. 4: 8-DOF vs planner model, sine steer", path=figures["fig4"]))
+
+    for exp, horizon, ay in EXPERIMENTS:
+        runs = [r for r in res.runs if r.experiment == exp]
+        if not runs:
+            continue
+        name = "Experiment 2: linear region" if exp == "exp2" else "Experiment 3: nonlinear region"
+        b.append(Block("h2", f"{name} (N = {horizon}" + (f", |a_y| <= {ay:g} g)" if ay else ")")))
+        b.append(Block("table", headers=["run", "collision", "min ellipse", "min clearance [m]", "peak |a_y| [g]",
+                                          "peak |r| [rad/s]", "peak |delta| [rad]", "non-converged", "median solve [ms]",
+                                          "CSV"],
+                       rows=[[r.label, _fmt(r.summary["collision"]), _fmt(min(r.summary["min_ellipse_value"]), 4),
+                              ", ".join(_fmt(c) for c in r.summary["min_clearance_m"]),
+                              _fmt(r.summary["max_abs_lat_acc_g"]), _fmt(r.summary["max_abs_yaw_rate_radps"]),
+                              _fmt(r.summary.get("max_abs_steer_rad")), _fmt(r.summary["non_converged_steps"]),
+                              _fmt(r.summary["solve_time_ms"]["median"]), r.csv] for r in runs]))
+        states, loads = ("fig7", "fig8") if exp == "exp2" else ("fig9", "fig10")
+        if states in figures:
+            b.append(Block("figure", f"Fig. {states[3:]}: planner states against s", path=figures[states]))
+        if loads in figures:
+            b.append(Block("figure", f"Fig. {loads[3:]}: new planner load transfer and tyre forces", path=figures[loads]))
+
+    b.append(Block("h2", "Experiment 4: computation time (Table 1)"))
+    b.append(Block("p", f"This machine: {machine['cpu']}, {machine['cores']} cores, {machine['platform']}, Python "
+                        f"{machine['python']}, CasADi {machine['casadi']}. Paper: Intel i7-6700 3.4 GHz, CasADi 3.6.5 "
+                        "from MATLAB, IPOPT, no code generation. Solve time = wall time of one IPOPT solve per "
+                        "planner step (warm-started)."))
+    headers = ["planner", "N", "mean [ms]", "median [ms]", "p95 [ms]", "max [ms]", "paper mean [ms]", "paper / ltplan"]
+    has_base = any("paper_style_mean_ms" in t for t in timing)
+    if has_base:
+        headers += ["paper-style here, mean [ms]", "paper-style / ltplan"]
+    rows = []
+    for t in timing:
+        row = [t["planner"], t["horizon"], _fmt(t["mean_ms"]), _fmt(t["median_ms"]), _fmt(t["p95_ms"]),
+               _fmt(t["max_ms"]), _fmt(t["paper_mean_ms"]), f"{t['speedup_vs_paper']:.0f}x"]
+        if has_base:
+            row += [_fmt(t.get("paper_style_mean_ms")),
+                    f"{t['paper_style_ratio']:.0f}x" if "paper_style_ratio" in t else "-"]
+        rows.append(row)
+    b.append(Block("table", headers=headers, rows=rows))
+    if has_base:
+        b.append(Block("p", "Paper-style: the same model, cost and constraints through CasADi's Opti stack with MX "
+                            "expressions, no expand, no code generation, warm-started, on this machine "
+                            "(timed on the first steps of each run)."))
+    b.append(Block("h2", "Parameters used"))
+    b.append(Block("table", headers=["parameter", "value", "unit", "source"], rows=parameter_rows(res)))
+    b.append(Block("p", "Finding criteria (chosen before the runs): "
+                        + "; ".join(f"{k} = {v:g}" for k, v in CRITERIA.items()) + "."))
+    return b
+
+
+def _finding_notes(findings: list[dict]) -> list[Block]:
+    """Known reasons for findings that do not reproduce."""
+    notes = []
+    for f in findings:
+        n = f["numbers"]
+        if f["id"] == 3 and f["verdict"] == "not reproduced":
+            worst = max((v.get("max_inside_alpha_over_alpha0", 0) for v in n.values() if isinstance(v, dict)), default=0)
+            notes.append(Block("p", f"Finding 3: the load transfer is large, but the inside tyres reach "
+                                    f"{worst:.2f} alpha0, the transition branch of eq. 7 (about "
+                                    f"{(worst + 4.25) / 6:.0%} of their peak force), not the saturation corner "
+                                    "1.75 alpha0: the slip-angle penalty J_alpha (T = 1e4) keeps every tyre near "
+                                    "alpha0, so the planner steers around saturation instead of into it."))
+        if f["id"] == 4 and f["verdict"] == "not reproduced":
+            notes.append(Block("p", "Finding 4: the loaded SUV transfers more load"
+                                    + (" and steers slightly more" if n.get("more_steering") else "")
+                                    + (", but its peak yaw rate is lower" if not n.get("more_yaw_rate") else "")
+                                    + f"; the two paths differ by up to {n.get('max_path_difference_m', 0):.2f} m, "
+                                      "so 'for the same path' holds only approximately."))
+    return notes
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(type(x))
+
+
+# ------------------------------------------------------------------------------------------
+# rendering
+# ------------------------------------------------------------------------------------------
+
+def to_markdown(blocks: list[Block]) -> str:
+    out = []
+    for b in blocks:
+        if b.kind in ("h1", "h2", "h3"):
+            out.append("#" * int(b.kind[1]) + " " + b.text)
+        elif b.kind == "p":
+            out.append(b.text)
+        elif b.kind == "pre":
+            out.append("```\n" + b.text + "\n```")
+        elif b.kind == "table":
+            cells = [[str(c).replace("|", "\\|") for c in row] for row in b.rows]
+            out.append("| " + " | ".join(b.headers) + " |\n|" + "---|" * len(b.headers) + "\n"
+                       + "\n".join("| " + " | ".join(row) + " |" for row in cells))
+        elif b.kind == "figure":
+            out.append(f"![{b.text}]({Path(b.path).name})\n\n*{b.text}*")
+    return "\n\n".join(out) + "\n"
+
+
+def to_html(blocks: list[Block], base: Path) -> str:
+    body = []
+    for b in blocks:
+        if b.kind in ("h1", "h2", "h3"):
+            body.append(f"<{b.kind}>{html.escape(b.text)}</{b.kind}>")
+        elif b.kind == "p":
+            body.append(f"<p>{html.escape(b.text)}</p>")
+        elif b.kind == "pre":
+            body.append(f"<pre>{html.escape(b.text)}</pre>")
+        elif b.kind == "table":
+            head = "".join(f"<th>{html.escape(str(h))}</th>" for h in b.headers)
+            rows = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in b.rows)
+            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
+        elif b.kind == "figure":
+            data = base64.b64encode((base / Path(b.path).name).read_bytes()).decode()
+            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(b.text)}">'
+                        f"<figcaption>{html.escape(b.text)}</figcaption></figure>")
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #bbb;padding:3px 6px}"
+             "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:.5em;font-size:80%;overflow:auto}")
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>ltplan paper reproduction</title>"
+            f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
+
+
+def write_report(res: PaperResults, command: str = "ltplan paper") -> dict:
+    """Draw the figures and write report.md, report.html and summary.json into ``res.out_dir``.
+
+    Returns the summary (also written as ``summary.json``).
+    """
+    from .plots.paper import plot_fig4, plot_load_transfer, plot_planner_states
+
+    out = res.out_dir
+    figures: dict[str, str] = {}
+    if res.sine_steer_results:
+        figures["fig4"] = str(out / "fig4_sine_steer.png")
+        plot_fig4(res.sine_steer_results, Path(figures["fig4"]))
+    for exp, horizon, ay in EXPERIMENTS:
+        runs = [r for r in res.runs if r.experiment == exp]
+        states, loads = ("fig7", "fig8") if exp == "exp2" else ("fig9", "fig10")
+        cond = f"N = {horizon}" + (f", |a_y| <= {ay:g} g" if ay else "")
+        if runs:
+            figures[states] = str(out / f"{states}_planner_states_N{horizon}.png")
+            plot_planner_states(runs, res.scenario, Path(figures[states]), f"Fig. {states[3:]}: planner states, {cond}")
+        new = [r for r in runs if r.model == "double_track"]
+        if new:
+            figures[loads] = str(out / f"{loads}_load_transfer_N{horizon}.png")
+            plot_load_transfer(new, Path(figures[loads]), f"Fig. {loads[3:]}: new planner, {cond}")
+    findings = check_findings(res)
+    timing = timing_table(res)
+    machine = machine_description()
+    blocks = build_blocks(res, findings, timing, figures, machine, command)
+    (out / "report.md").write_text(to_markdown(blocks), encoding="utf-8")
+    (out / "report.html").write_text(to_html(blocks, out), encoding="utf-8")
+    summary = {
+        "ltplan_version": __version__, "created": _dt.datetime.now().isoformat(timespec="seconds"),
+        "command": command, "quick": res.quick, "interrupted": res.interrupted, "codegen": res.codegen,
+        "wall_time_s": res.wall_time_s, "compile_time_s": res.compile_time_s, "machine": machine,
+        "experiment1": res.sine_steer,
+        "runs": [dict(experiment=r.experiment, label=r.label, model=r.model, cg_factor=r.cg_factor,
+                      horizon=r.horizon, a_y_max_g=r.a_y_max_g, csv=r.csv, **{"summary": r.summary}) for r in res.runs],
+        "findings": findings, "timing": timing, "paper_table1_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1.items()},
+        "criteria": CRITERIA, "parameters": [dict(zip(("parameter", "value", "unit", "source"), r))
+                                             for r in parameter_rows(res)],
+        "figures": {k: Path(v).name for k, v in figures.items()},
+        "planned_runs": [dict(experiment=e, horizon=n, a_y_max_g=a, label=lab) for e, n, a in EXPERIMENTS
+                         for lab, _, _ in PLANNER_RUNS],
+        "g": G,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n", encoding="utf-8")
+    return summary
