@@ -158,7 +158,7 @@ class PlannerOCP:
             lon = lon * m**2
         return np.array([lat, lon, ca_w])
 
-    def stage_function(self, sym=ca.SX) -> tuple[ca.Function, list[float], list[float], int | None]:
+    def stage_function(self, sym=ca.SX) -> tuple[ca.Function, list[float], list[float]]:
         """The constraints and cost of one stage as a function, written once for all k.
 
         ``sym`` is the symbol type of the stage's own expressions (``ca.SX`` for ltplan's
@@ -167,7 +167,7 @@ class PlannerOCP:
         Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
         (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
         ``[y_ref, v_ref]``; the obstacle parameters. Outputs: the stage's constraint block and
-        cost. Also returns the block's bounds and the index of the ``a_y`` row (or None).
+        cost. Also returns the block's lower and upper bounds.
         """
         cfg, veh, mod = self.config, self.vehicle, self.model
         nx, nu, ts = mod.nx, mod.nu, cfg.ts_s
@@ -219,10 +219,15 @@ class PlannerOCP:
         add(f_x * v_pow / veh.max_power_W, -ca.inf, 1.0)
         if cfg.model == "particle":  # the road-wheel angle limit mapped to psidot = v tan(delta_max)/L
             add(uk[i_lat] * L / (ca.fmax(xk[ix["v"]], 1.0) * math.tan(veh.max_steer_rad)), -1.0, 1.0)
-        i_ay = None
-        if cfg.a_y_max_mps2 is not None:  # optional |a_y| <= a_y,max
-            i_ay = len(lb)
+        if cfg.a_y_max_mps2 is not None:
+            # optional |a_y| <= a_y,max. The double track bounds both v r (the a_y of its load
+            # transfer, F2) and sum(F_y)/m (what the tyres produce, including the transient);
+            # for the other models the two are the same.
+            if is_dt:
+                self._state_only_rows = [len(lb)]  # v r: not imposed on the given initial state
             add(outs["a_y"] / cfg.a_y_max_mps2, -1.0, 1.0)
+            if is_dt:
+                add(outs["lat_acc"] / cfg.a_y_max_mps2, -1.0, 1.0)
         # curvature condition (8f) at the next node: 1 - kappa y_e > 0
         add(1 - kap_n * xn[ix["y_e"]], 0.05, ca.inf)
         # collision ellipses (8e, F9, F12) at the next node, obstacles predicted by eqs. 10-11
@@ -240,14 +245,15 @@ class PlannerOCP:
         fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs],
                          [ca.vertcat(*g), cost],
                          ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs"], ["g", "cost"])
-        return fn, lb, ub, i_ay
+        return fn, lb, ub
 
     def _build(self) -> None:
         cfg, mod = self.config, self.model
         N, nx, nu = cfg.horizon, mod.nx, mod.nu
         self.x_scale, self.u_scale = self._scales()
         self.ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
-        self.stage, lb_block, ub_block, i_ay = self.stage_function()
+        self._state_only_rows: list[int] = []
+        self.stage, lb_block, ub_block = self.stage_function()
         self.block_size = len(lb_block)
         self.n_p = nx + nu + (N + 1) + 2 + len(OBSTACLE_FIELDS) * max(cfg.max_obstacles, 1)
         self.n_w = N * (nx + nu) + nx
@@ -256,9 +262,8 @@ class PlannerOCP:
         ubg = [np.zeros(nx)]
         for k in range(N):
             lo, hi = np.array(lb_block, dtype=float), np.array(ub_block, dtype=float)
-            if i_ay is not None and k == 0 and cfg.model == "double_track":
-                # a_y = v r of the double track is state-only: not imposed on the given initial state
-                lo[i_ay], hi[i_ay] = -np.inf, np.inf
+            if k == 0:  # rows that depend on the state alone are not imposed on the given x_0
+                lo[self._state_only_rows], hi[self._state_only_rows] = -np.inf, np.inf
             lbg.append(lo)
             ubg.append(hi)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
