@@ -1,0 +1,75 @@
+"""The paper reproduction (`ltplan paper`): a quick pipeline run in the default suite, and the
+full run with its findings as a slow test."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ltplan.cli import main
+
+
+def _run(tmp_path, *extra):
+    out = tmp_path / "paper"
+    code = main(["paper", "--out", str(out), "--baseline-steps", "0", *extra])
+    return code, out, json.loads((out / "summary.json").read_text())
+
+
+def test_quick_pipeline_writes_every_output(tmp_path, capsys):
+    """Quick mode: every output file exists and summary.json holds what the report uses."""
+    code, out, summary = _run(tmp_path, "--quick", "--no-codegen")
+    assert code == 0
+    for name in ("report.md", "report.html", "summary.json"):
+        assert (out / name).stat().st_size > 1000, name
+    assert set(summary["figures"]) == {"fig4", "fig7", "fig8", "fig9", "fig10"}
+    for fig in summary["figures"].values():
+        assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(summary["runs"]) == 8  # 2 horizons x (particle, kinematic, new at 0.95 and 1.05 h_cg)
+    for run in summary["runs"]:
+        assert (out / run["csv"]).exists()
+        assert run["summary"]["steps"] == 110
+        assert run["summary"]["collision"] is False
+    for row in summary["experiment1"]:
+        assert (out / row["csv"]).exists()
+    assert [f["id"] for f in summary["findings"]] == [1, 2, 3, 4, 5]
+    assert all(f["verdict"] in ("reproduced", "not reproduced") for f in summary["findings"])
+    assert {(t["planner"], t["horizon"]) for t in summary["timing"]} == {
+        (m, n) for m in ("particle", "kinematic", "double_track") for n in (13, 25)}
+    assert all(t["paper_mean_ms"] > 0 and t["mean_ms"] > 0 for t in summary["timing"])
+    assert summary["machine"]["cores"] >= 1 and summary["wall_time_s"] > 0
+    params = {p["parameter"]: p for p in summary["parameters"]}
+    assert "chosen" in params["Q (y_e, v, v - zeta)"]["source"]
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 5  # self-contained
+    assert "QUICK MODE" in (out / "report.md").read_text()
+    printed = capsys.readouterr().out
+    assert "Findings:" in printed and "[9/9]" in printed
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("full"))
+
+
+@pytest.mark.slow
+def test_full_reproduction_findings(full_run):
+    """The full run: no run collides, findings 1 (linear region) and 3's load transfer hold."""
+    code, out, summary = full_run
+    assert code == 0
+    assert not any(r["summary"]["collision"] for r in summary["runs"])
+    assert all(r["summary"]["non_converged_steps"] == 0 for r in summary["runs"])
+    findings = {f["id"]: f for f in summary["findings"]}
+    assert findings[1]["verdict"] == "reproduced", findings[1]["numbers"]
+    f3 = findings[3]["numbers"]
+    for variant in ("new 0.95 h_cg", "new 1.05 h_cg"):
+        assert f3[variant]["max_load_transfer_ratio"] >= 0.5
+        assert f3[variant]["max_inside_alpha_over_alpha0"] > 0.85  # beyond eq. 7's linear branch
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="finding 3 does not reproduce: the J_alpha slip penalty keeps the inside "
+                                       "tyres near alpha0 (about 1.16 alpha0), short of eq. 7's saturation at 1.75 alpha0")
+def test_full_reproduction_inside_tyres_saturate(full_run):
+    _, _, summary = full_run
+    assert {f["id"]: f for f in summary["findings"]}[3]["verdict"] == "reproduced"
