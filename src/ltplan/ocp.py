@@ -182,6 +182,16 @@ class PlannerOCP:
         ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
         obs = sym.sym("obs", nf * max(n_obs, 1))
         xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
+        dynamics, outputs = mod.dynamics, mod.outputs
+        if sym is ca.MX:  # the model itself as MX expressions, inlined (no SX function calls)
+            opts = {"tyre": cfg.tyre} if cfg.model == "double_track" else {}
+            mx_model = build_model(cfg.model, veh, sym=ca.MX, **opts)
+
+            def dynamics(x, u, k):
+                return mx_model.dynamics.call([x, u, k], True, False)[0]
+
+            def outputs(x, u, k):
+                return mx_model.outputs.call([x, u, k], True, False)
 
         wq = np.array(cfg.weights.q)
         wr = self._input_weights(cfg.weights.r)
@@ -197,7 +207,7 @@ class PlannerOCP:
             ub.extend([hi] * n)
 
         # dynamics (8a): multiple shooting, RK4
-        add((xn - rk4(mod.dynamics, xk, uk, kap_k, ts, cfg.rk4_substeps)) / dx, 0.0, 0.0)
+        add((xn - rk4(dynamics, xk, uk, kap_k, ts, cfg.rk4_substeps)) / dx, 0.0, 0.0)
         # input-rate and input cost (8); steering-rate limit (8i, F11)
         du_k = uk - u_before
         cost = ca.sumsqr(ca.sqrt(wr) * du_k) + ca.sumsqr(ca.sqrt(ws) * uk)
@@ -206,7 +216,7 @@ class PlannerOCP:
             add(du_k[i_lat] * L / ca.fmax(xk[ix["v"]], 1.0) / rate_max, -1.0, 1.0)
         else:
             add(du_k[i_lat] / rate_max, -1.0, 1.0)
-        outs = dict(zip(mod.output_names, mod.outputs(xk, uk, kap_k)))
+        outs = dict(zip(mod.output_names, outputs(xk, uk, kap_k)))
         # traction: friction circle (reference planners) or per-axle ellipse (8h, F10)
         if is_dt:
             add(outs["friction_use"], -ca.inf, 1.0)

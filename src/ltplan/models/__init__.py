@@ -25,7 +25,7 @@ def planner_name(name: str, source: str = "", field: str = "planner") -> str:
 def build_model(name: str, vehicle: VehicleParams, **options) -> VehicleModel:
     """Build a model by name (``particle``, ``kinematic``, ``double_track``/``new``, ``eight_dof``)."""
     if name == "eight_dof":
-        return eight_dof.build(vehicle)
+        return eight_dof.build(vehicle, **options)
     module = {"particle": particle, "kinematic": kinematic, "double_track": double_track}[planner_name(name)]
     return module.build(vehicle, **options)
 

@@ -109,16 +109,19 @@ def rk4(f, x, u, kappa, dt: float, substeps: int = 1):
     return x
 
 
-def make_model(name, states, inputs, xdot_fn, outputs_fn, units) -> VehicleModel:
+def make_model(name, states, inputs, xdot_fn, outputs_fn, units, sym=ca.SX) -> VehicleModel:
     """Build a :class:`VehicleModel` from Python functions of CasADi symbols.
+
+    ``sym`` is the symbol type of the functions' graphs: ``ca.SX`` (ltplan's default) or
+    ``ca.MX`` (an MX expression graph, as a paper-style formulation would write it).
 
     ``states``/``inputs`` are sequences of names; ``xdot_fn(x, u, kappa)`` returns a list of
     derivative expressions in state order; ``outputs_fn(x, u, kappa)`` returns an ordered dict
     ``name -> expression``.
     """
-    x = ca.SX.sym("x", len(states))
-    u = ca.SX.sym("u", len(inputs))
-    k = ca.SX.sym("kappa")
+    x = sym.sym("x", len(states))
+    u = sym.sym("u", len(inputs))
+    k = sym.sym("kappa")
     xdot = ca.vertcat(*xdot_fn(x, u, k))
     outs = outputs_fn(x, u, k)
     dyn = ca.Function(f"{name}_f", [x, u, k], [xdot], ["x", "u", "kappa"], ["xdot"])

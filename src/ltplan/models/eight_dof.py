@@ -52,7 +52,7 @@ LOAD_TRANSFER_TAU_S = 0.02
 SLIP_SPEED_EPS = 0.5
 
 
-def build(vehicle: VehicleParams) -> VehicleModel:
+def build(vehicle: VehicleParams, sym=ca.SX) -> VehicleModel:
     """The 8-DOF model of ``vehicle`` (tyre: ``vehicle.tyre``, road friction ``vehicle.mu``)."""
     p = vehicle
     m, m_s, L = p.mass_kg, p.sprung_mass_kg, p.wheelbase_m
@@ -142,7 +142,7 @@ def build(vehicle: VehicleParams) -> VehicleModel:
             "lift": ca.vertcat(*[f < 0 for f in fz]),
         }
 
-    return make_model("eight_dof", STATES, INPUTS, xdot, outputs, UNITS)
+    return make_model("eight_dof", STATES, INPUTS, xdot, outputs, UNITS, sym)
 
 
 def initial_state(vehicle: VehicleParams, speed_mps: float, y_e: float = 0.0, s: float = 0.0) -> list[float]:

@@ -20,7 +20,7 @@ UNITS = {"v": "m/s", "psi_e": "rad", "y_e": "m", "s": "m", "x_t": "s", "zeta": "
          "beta": "rad"}
 
 
-def build(vehicle: VehicleParams) -> VehicleModel:
+def build(vehicle: VehicleParams, sym=ca.SX) -> VehicleModel:
     """The kinematic bicycle of spec F1 for ``vehicle``'s l_f, l_r."""
     L, l_r = vehicle.wheelbase_m, vehicle.l_r_m
 
@@ -40,4 +40,4 @@ def build(vehicle: VehicleParams) -> VehicleModel:
         return {"speed": x[0], "yaw_rate": psidot, "a_x": u[1], "a_y": x[0] * psidot,
                 "lat_acc": x[0] * psidot, "beta": beta}
 
-    return make_model("kinematic", STATES, INPUTS, xdot, outputs, UNITS)
+    return make_model("kinematic", STATES, INPUTS, xdot, outputs, UNITS, sym)

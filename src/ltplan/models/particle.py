@@ -20,7 +20,7 @@ UNITS = {"v": "m/s", "psi_e": "rad", "y_e": "m", "s": "m", "x_t": "s", "zeta": "
          "heading_rate": "rad/s"}
 
 
-def build(vehicle: VehicleParams | None = None) -> VehicleModel:
+def build(vehicle: VehicleParams | None = None, sym=ca.SX) -> VehicleModel:
     """The particle model (the vehicle is accepted for a uniform interface and not used)."""
 
     def xdot(x, u, kappa):
@@ -32,4 +32,4 @@ def build(vehicle: VehicleParams | None = None) -> VehicleModel:
     def outputs(x, u, kappa):
         return {"speed": x[0], "yaw_rate": u[0], "a_x": u[1], "a_y": x[0] * u[0], "lat_acc": x[0] * u[0]}
 
-    return make_model("particle", STATES, INPUTS, xdot, outputs, UNITS)
+    return make_model("particle", STATES, INPUTS, xdot, outputs, UNITS, sym)
