@@ -159,10 +159,10 @@ class PaperStyleOCP:
         for k in range(N):
             u_before = p_uprev if k == 0 else du * U[:, k - 1]
             args = [X[:, k], U[:, k], X[:, k + 1], u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs]
-            gk, ck = stage.call(args, True) if inline else stage(*args)
+            gk, rk = stage.call(args, True) if inline else stage(*args)  # stage residual: cost = sum(rk^2)
             rows = slice(nx + k * b, nx + (k + 1) * b)
             opti.subject_to(opti.bounded(self.lbg[rows], gk, self.ubg[rows]))
-            cost = cost + ck
+            cost = cost + ca.sumsqr(rk)
         opti.minimize(cost)
 
         # variable bounds: the template's finite entries plus the lane bounds on y_e at every node

@@ -48,13 +48,22 @@ def compiler_available() -> bool:
 
 
 def compile_solver(solver: ca.Function, name: str) -> CompiledLibrary:
-    """Generate C for ``solver``'s NLP functions and compile it, or reuse the cached library."""
+    """Generate C for an ``nlpsol`` solver's NLP functions (and derivatives) and compile it."""
+    return _compile(lambda filename: solver.generate_dependencies(filename), name)
+
+
+def compile_library(function: ca.Function, name: str) -> CompiledLibrary:
+    """Generate C for a plain CasADi ``function`` and compile it (load with ``ca.external``)."""
+    return _compile(lambda filename: function.generate(filename), name)
+
+
+def _compile(generate, name: str) -> CompiledLibrary:
     cc = os.environ.get("CC", "gcc")
     with tempfile.TemporaryDirectory(prefix="ltplan-cg-") as tmp:
         cwd = os.getcwd()
         try:
-            os.chdir(tmp)  # generate_dependencies writes into the working directory
-            solver.generate_dependencies(f"{name}.c")
+            os.chdir(tmp)  # CasADi writes generated code into the working directory
+            generate(f"{name}.c")
         finally:
             os.chdir(cwd)
         src = Path(tmp) / f"{name}.c"
@@ -68,6 +77,6 @@ def compile_solver(solver: ca.Function, name: str) -> CompiledLibrary:
         proc = subprocess.run([cc, *CFLAGS, str(src), "-o", str(partial)], capture_output=True, text=True)
         if proc.returncode != 0:
             partial.unlink(missing_ok=True)
-            raise RuntimeError(f"compiling the {name} solver failed: {proc.stderr.strip()[:500]}")
+            raise RuntimeError(f"compiling {name} failed: {proc.stderr.strip()[:500]}")
         os.replace(partial, target)  # atomic: concurrent runs never load a half-written file
         return CompiledLibrary(target, False, time.perf_counter() - t0, len(text) // 1024)

@@ -167,7 +167,9 @@ class PlannerOCP:
         Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
         (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
         ``[y_ref, v_ref]``; the obstacle parameters. Outputs: the stage's constraint block and
-        cost. Also returns the block's lower and upper bounds.
+        residual: the stage cost is ``sum(res^2)`` (every term of eqs. 8-9 is a weighted square,
+        which also gives the Gauss-Newton Hessian of the real-time-iteration mode). Also returns
+        the block's lower and upper bounds.
         """
         cfg, veh, mod = self.config, self.vehicle, self.model
         nx, nu, ts = mod.nx, mod.nu, cfg.ts_s
@@ -210,7 +212,7 @@ class PlannerOCP:
         add((xn - rk4(dynamics, xk, uk, kap_k, ts, cfg.rk4_substeps)) / dx, 0.0, 0.0)
         # input-rate and input cost (8); steering-rate limit (8i, F11)
         du_k = uk - u_before
-        cost = ca.sumsqr(ca.sqrt(wr) * du_k) + ca.sumsqr(ca.sqrt(ws) * uk)
+        res = [ca.sqrt(wr) * du_k, ca.sqrt(ws) * uk]  # the cost is the sum of squares of res
         rate_max = veh.max_steer_rate_radps * ts
         if cfg.model == "particle":  # psidot = v delta / L: the limit in this model's input
             add(du_k[i_lat] * L / ca.fmax(xk[ix["v"]], 1.0) / rate_max, -1.0, 1.0)
@@ -220,7 +222,7 @@ class PlannerOCP:
         # traction: friction circle (reference planners) or per-axle ellipse (8h, F10)
         if is_dt:
             add(outs["friction_use"], -ca.inf, 1.0)
-            cost += cfg.weights.t * ca.sumsqr(outs["slip_excess"])  # J_alpha, eq. 9, F7
+            res.append(math.sqrt(cfg.weights.t) * outs["slip_excess"])  # J_alpha, eq. 9, F7
         else:
             add((outs["a_x"] ** 2 + outs["a_y"] ** 2) / (mu * G) ** 2, -ca.inf, 1.0)
         # power limit (8d, F8): F_X max(v, v_min) <= P_max (braking limit: a variable bound)
@@ -251,10 +253,11 @@ class PlannerOCP:
             add(o["active"] * (ell - 1.0), 0.0, ca.inf)
         # output tracking (8): y = [y_e - y_ref, v - v_ref, v - zeta] at nodes 1..N
         y = ca.vertcat(xn[ix["y_e"]] - ref[0], xn[ix["v"]] - ref[1], xn[ix["v"]] - xn[ix["zeta"]])
-        cost += ca.sumsqr(ca.sqrt(wq) * y)
+        res.append(ca.sqrt(wq) * y)
+        res = ca.vertcat(*res)
         fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs],
-                         [ca.vertcat(*g), cost],
-                         ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs"], ["g", "cost"])
+                         [ca.vertcat(*g), res],
+                         ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs"], ["g", "res"])
         return fn, lb, ub
 
     def _build(self) -> None:
@@ -268,6 +271,7 @@ class PlannerOCP:
         self.n_p = nx + nu + (N + 1) + 2 + len(OBSTACLE_FIELDS) * max(cfg.max_obstacles, 1)
         self.n_w = N * (nx + nu) + nx
         self.nlp = self.assemble(ca.SX if self.graph == "sx" else ca.MX)
+        self.residual = self.nlp.pop("res")
         lbg = [np.zeros(nx)]
         ubg = [np.zeros(nx)]
         for k in range(N):
@@ -298,13 +302,14 @@ class PlannerOCP:
         p_obs = p[o:]
         du = ca.DM(self.u_scale)
         g = [(xs[0] * ca.DM(self.x_scale) - p_x0) / ca.DM(self.x_scale)]
-        cost = 0
+        res = []
         for k in range(N):
             u_before = p_uprev if k == 0 else du * us[k - 1]
-            gk, ck = self.stage(xs[k], us[k], xs[k + 1], u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs)
+            gk, rk = self.stage(xs[k], us[k], xs[k + 1], u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs)
             g.append(gk)
-            cost += ck
-        return {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
+            res.append(rk)
+        res = ca.vertcat(*res)
+        return {"x": w, "p": p, "f": ca.sumsqr(res), "g": ca.vertcat(*g), "res": res}
 
     def ipopt_options(self) -> dict:
         cfg = self.config
@@ -389,15 +394,20 @@ class PlannerOCP:
         # the NLP stacks slot columns (casadi vec is column-major): slot by slot, fields inside
         return np.concatenate([x0_rel, u_prev, kappa_nodes, [y_ref, v_ref], obs.ravel()])
 
+    def variable_bounds(self, y_bounds: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled bounds of the decision vector with the lane bounds (8j) on y_e at every node."""
+        lbx, ubx = self._lbx_template.copy(), self._ubx_template.copy()
+        iy = self.model.ix("y_e")
+        rows = np.arange(self.config.horizon + 1) * self.stage_width + iy
+        lbx[rows] = y_bounds[0] / self.x_scale[iy]
+        ubx[rows] = y_bounds[1] / self.x_scale[iy]
+        return lbx, ubx
+
     def solve(self, p: np.ndarray, guess_states: np.ndarray, guess_inputs: np.ndarray,
               y_bounds: tuple[float, float], lam_x: np.ndarray | None = None,
               lam_g: np.ndarray | None = None) -> tuple[Plan, dict]:
         """Solve once. Returns the plan (states with *relative* s) and the raw primal-dual result."""
-        lbx, ubx = self._lbx_template.copy(), self._ubx_template.copy()
-        iy, nx = self.model.ix("y_e"), self.model.nx
-        for k in range(self.config.horizon + 1):
-            lbx[k * self.stage_width + iy] = y_bounds[0] / self.x_scale[iy]
-            ubx[k * self.stage_width + iy] = y_bounds[1] / self.x_scale[iy]
+        lbx, ubx = self.variable_bounds(y_bounds)
         w0 = np.clip(self.pack(guess_states, guess_inputs), lbx, ubx)
         args = dict(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         if lam_x is not None and lam_g is not None:
