@@ -1,0 +1,183 @@
+"""Tracking controller: an NMPC that turns the planner's reference into steering and drive force.
+
+The lower level of the paper's Fig. 1 hierarchy. Every ``ts_s`` (default 0.05 s, twice as fast
+as the planner) it solves a short-horizon optimal-control problem on the dynamic double-track
+model (eqs. 3-7, the new planner's model, which knows load transfer and tyre saturation) that
+tracks the planner's lateral position, course angle, yaw rate and speed, under the steering
+angle and rate limits and the power/braking limit. Its commands are the road-wheel angle and the
+total longitudinal force, which the plant splits into wheel torques.
+
+The NLP is parametric (initial state, previously applied input, references and road curvature
+at the nodes), built once, solved by IPOPT with a primal-dual warm start.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .errors import InputError
+from .models import build_model
+from .models.base import rk4
+from .vehicle import G, VehicleParams
+
+#: References per node: y_e [m], course angle chi = psi_e + beta [rad], yaw rate [rad/s], speed [m/s].
+REFERENCE_NAMES = ("y_e", "chi", "yaw_rate", "speed")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Tracking-controller settings.
+
+    ``ts_s``: controller sample time [s]; ``horizon``: nodes; ``q``: weights on the errors of
+    ``REFERENCE_NAMES``; ``r``: weights on the rates of (delta [rad], F_X / (m g)) per step.
+    """
+
+    ts_s: float = 0.05
+    horizon: int = 10
+    q: tuple[float, float, float, float] = (10.0, 20.0, 5.0, 1.0)
+    r: tuple[float, float] = (200.0, 1.0)
+    max_iter: int = 50
+    max_cpu_time_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.ts_s <= 0.1):
+            raise InputError("", "tracking.ts_s", "must be in (0, 0.1] s (faster than the planner)", self.ts_s)
+        if not (isinstance(self.horizon, int) and 2 <= self.horizon <= 100):
+            raise InputError("", "tracking.horizon", "must be an integer from 2 to 100", self.horizon)
+
+
+@dataclass
+class TrackingCommand:
+    delta_rad: float
+    force_N: float
+    success: bool
+    iterations: int
+    solve_time_s: float
+    saturated: bool   # steering angle or rate limit, or the force limit, active on the command
+
+
+class TrackingMPC:
+    """NMPC tracking controller on the double-track model (states as in
+    :mod:`ltplan.models.double_track`)."""
+
+    def __init__(self, vehicle: VehicleParams, config: TrackingConfig | None = None):
+        self.vehicle = vehicle
+        self.config = config or TrackingConfig()
+        self.model = build_model("double_track", vehicle, tyre="smooth")
+        self._build()
+        self._w: np.ndarray | None = None
+        self._lam: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _build(self) -> None:
+        cfg, veh, mod = self.config, self.vehicle, self.model
+        N, nx, ts = cfg.horizon, mod.nx, cfg.ts_s
+        m, mu = veh.mass_kg, veh.mu
+        x_scale = np.array([20.0, 0.2, 2.0, 20.0, 1.0, 0.3, 1.0, 20.0])
+        u_scale = np.array([0.1, m * 5.0])
+        self.x_scale, self.u_scale = x_scale, u_scale
+        dx, du = ca.DM(x_scale), ca.DM(u_scale)
+        xs_bar = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+        us_bar = [ca.SX.sym(f"u{k}", 2) for k in range(N)]
+        p_x0 = ca.SX.sym("x0", nx)
+        p_uprev = ca.SX.sym("u_prev", 2)
+        p_ref = ca.SX.sym("ref", len(REFERENCE_NAMES), N + 1)
+        p_kappa = ca.SX.sym("kappa", N + 1)
+        params = ca.vertcat(p_x0, p_uprev, ca.vec(p_ref), p_kappa)
+        q = np.array(cfg.q)
+        r = np.array(cfg.r)
+        g = [xs_bar[0] * dx - p_x0]
+        lbg, ubg = [0.0] * nx, [0.0] * nx
+        cost = 0
+        rate_max = veh.max_steer_rate_radps * ts
+        ix = {n: mod.ix(n) for n in ("v", "psi_e", "y_e", "v_y", "r")}
+        for k in range(N):
+            x, xn = xs_bar[k] * dx, xs_bar[k + 1] * dx
+            u_prev = p_uprev if k == 0 else us_bar[k - 1] * du
+            u = ca.vertcat(us_bar[k] * du, 0.0)  # u_CA unused by the tracker
+            g.append((xn - rk4(mod.dynamics, x, u, p_kappa[k], ts, 1)) / dx)
+            lbg += [0.0] * nx
+            ubg += [0.0] * nx
+            d_delta = u[0] - u_prev[0]
+            g.append(d_delta / rate_max)  # steering-rate limit
+            lbg.append(-1.0)
+            ubg.append(1.0)
+            v_pow = 0.5 * (x[ix["v"]] + 5.0 + ca.sqrt((x[ix["v"]] - 5.0) ** 2 + 0.01))
+            g.append(u[1] * v_pow / veh.max_power_W)  # power limit (F8)
+            lbg.append(-ca.inf)
+            ubg.append(1.0)
+            outs = dict(zip(mod.output_names, mod.outputs(x, u, p_kappa[k])))
+            g.append(outs["friction_use"])  # the tracker also respects the friction ellipse
+            lbg += [-ca.inf, -ca.inf]
+            ubg += [1.0, 1.0]
+            cost += r[0] * d_delta**2 + r[1] * ((u[1] - u_prev[1]) / (m * G)) ** 2
+            chi = xn[ix["psi_e"]] + ca.atan2(xn[ix["v_y"]], xn[ix["v"]])
+            err = ca.vertcat(xn[ix["y_e"]] - p_ref[0, k + 1], chi - p_ref[1, k + 1],
+                             xn[ix["r"]] - p_ref[2, k + 1], xn[ix["v"]] - p_ref[3, k + 1])
+            cost += ca.sumsqr(ca.sqrt(q) * err)
+        w = ca.vertcat(*[ca.vertcat(xs_bar[k], us_bar[k]) for k in range(N)], xs_bar[N])
+        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
+        lbx_x = np.full(nx, -np.inf)
+        lbx_x[ix["v"]] = 0.5
+        ubx_x = np.full(nx, np.inf)
+        lbx_u = np.array([-veh.max_steer_rad, -mu * m * G]) / u_scale
+        ubx_u = np.array([veh.max_steer_rad, np.inf]) / u_scale
+        self.lbx = np.concatenate([np.concatenate([lbx_x / x_scale, lbx_u]) for _ in range(N)] + [lbx_x / x_scale])
+        self.ubx = np.concatenate([np.concatenate([ubx_x / x_scale, ubx_u]) for _ in range(N)] + [ubx_x / x_scale])
+        ipopt = {"print_level": 0, "sb": "yes", "max_iter": cfg.max_iter, "tol": 1e-6,
+                 "max_cpu_time": cfg.max_cpu_time_s, "warm_start_init_point": "yes",
+                 "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6, "mu_strategy": "adaptive"}
+        self.solver = ca.nlpsol("tracker", "ipopt", {"x": w, "p": params, "f": cost, "g": ca.vertcat(*g)},
+                                {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
+        self._nw = int(w.numel())
+
+    def reset(self) -> None:
+        self._w = None
+        self._lam = None
+
+    def command(self, x: np.ndarray, u_prev: np.ndarray, references: np.ndarray, kappa: np.ndarray) -> TrackingCommand:
+        """Solve once. ``x``: double-track state (s relative or absolute, unused by the cost);
+        ``u_prev``: applied (delta, F_X); ``references``: (4, N+1) array of REFERENCE_NAMES at
+        the nodes; ``kappa``: (N+1,) road curvature at the nodes."""
+        cfg, mod = self.config, self.model
+        N, nx = cfg.horizon, mod.nx
+        x = np.asarray(x, float).copy()
+        x[mod.ix("s")] = 0.0
+        x[mod.ix("x_t")] = 0.0
+        p = np.concatenate([x, u_prev, np.asarray(references, float).ravel(order="F"), kappa])
+        sw = nx + 2
+        if self._w is None:
+            guess = np.concatenate([np.concatenate([x / self.x_scale, np.asarray(u_prev) / self.u_scale])
+                                    for _ in range(N)] + [x / self.x_scale])
+            args = {}
+        else:  # shift by one stage: [x1, u1, ..., x_N] + [u_{N-1}, x_N]
+            guess = np.concatenate([self._w[sw:], self._w[-sw:]])
+            guess[:nx] = x / self.x_scale
+            lam_x, lam_g = self._lam
+            lam_x = np.concatenate([lam_x[sw:], lam_x[-sw:]])
+            block = (len(lam_g) - nx) // N
+            lam_g = np.concatenate([lam_g[:nx], lam_g[nx + block:], lam_g[-block:]])
+            args = {"lam_x0": lam_x, "lam_g0": lam_g}
+        guess = np.clip(guess, self.lbx, self.ubx)
+        t0 = time.perf_counter()
+        sol = self.solver(x0=guess, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg, **args)
+        elapsed = time.perf_counter() - t0
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
+        u0 = w[nx: nx + 2] * self.u_scale
+        if ok:
+            self._w = w
+            self._lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        else:  # hold the previous command; forget the warm start
+            u0 = np.asarray(u_prev, float)
+            self.reset()
+        veh = self.vehicle
+        rate = abs(u0[0] - u_prev[0]) / (veh.max_steer_rate_radps * cfg.ts_s)
+        v = max(float(x[mod.ix("v")]), 5.0)
+        saturated = bool(abs(u0[0]) >= 0.99 * veh.max_steer_rad or rate >= 0.99
+                         or u0[1] * v >= 0.99 * veh.max_power_W or u0[1] <= -0.99 * veh.mu * veh.mass_kg * G)
+        return TrackingCommand(float(u0[0]), float(u0[1]), ok, int(stats.get("iter_count", -1)), elapsed, saturated)

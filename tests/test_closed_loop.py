@@ -1,0 +1,74 @@
+"""Closed loop: the tracking NMPC drives the 8-DOF vehicle along a planner's reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ltplan.closedloop import EightDofPlant, planner_state_from_plant, reference_table
+from ltplan.models import build_model
+from ltplan.road import SegmentRoad, StraightRoad
+from ltplan.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module")
+def suv():
+    return load_vehicle("suv")
+
+
+def _track_constant_reference(vehicle, road, y0: float, seconds: float = 8.0):
+    """Hand the plant a double-track 'plan' that drives the lane centre at 20 m/s with the road's
+    yaw rate, replanned every 0.1 s from the measured state, and return the plant."""
+    model = build_model("double_track", vehicle)
+    plant = EightDofPlant(vehicle, model, road)
+    kappa = float(road.kappa(50.0))
+    x = np.array([20.0, 0.0, y0, 0.0, 0.0, 20.0 * kappa, 0.0, 20.0])
+    plant.reset(x)
+    for k in range(int(seconds / 0.1)):
+        states = np.zeros((26, model.nx))
+        states[:, model.ix("v")] = 20.0
+        states[:, model.ix("r")] = 20.0 * kappa
+        states[:, model.ix("s")] = x[model.ix("s")] + 2.0 * np.arange(26)
+        states[:, model.ix("zeta")] = 20.0
+        x = plant.advance(x, states, np.zeros((25, model.nu)), 0.1 * k, 0.1)
+    return plant
+
+
+def test_tracking_a_straight_reference_converges(suv):
+    """Starting 0.5 m off a straight reference, the 8-DOF SUV converges onto it."""
+    plant = _track_constant_reference(suv, StraightRoad(1000.0), y0=0.5)
+    x8 = plant.x8
+    assert abs(x8[10]) < 0.01  # y_e [m]
+    assert abs(x8[2]) < 1e-3  # yaw rate [rad/s]
+    assert abs(x8[0] - 20.0) < 0.05  # speed held
+    last = plant.trace[-20:]  # the final second
+    assert max(abs(r.y_e - r.ref_y_e) for r in last) < 0.01
+
+
+def test_tracking_a_constant_curvature_reference_converges(suv):
+    """On a 100 m radius curve the SUV settles on the lane centre at r = v kappa (0.2 rad/s)."""
+    plant = _track_constant_reference(suv, SegmentRoad.curve(100.0, 900.0, 0.0, 0.0), y0=0.5)
+    x8 = plant.x8
+    assert abs(x8[10]) < 0.02
+    assert x8[2] == pytest.approx(0.2, abs=2e-3)
+    final_lat_acc = np.mean([r.lat_acc for r in plant.trace[-20:]])
+    assert final_lat_acc == pytest.approx(4.0, rel=0.03)  # v^2 / R at steady state
+    m = plant.metrics()
+    assert m["lateral_error_rms_m"] < 0.15 and m["collision"] is False and m["min_clearance_m"] == []
+
+
+def test_reference_table_and_state_mapping(suv):
+    """The kinematic planner's course angle includes beta; the mapping back inverts it."""
+    model = build_model("kinematic", suv)
+    states = np.zeros((3, model.nx))
+    states[:, model.ix("v")] = 20.0
+    states[:, model.ix("psi_e")] = 0.01
+    inputs = np.full((2, model.nu), 0.02)
+    ref = reference_table(states, inputs, model, suv, 0.1)
+    beta = np.arctan(suv.l_r_m * np.tan(0.02) / suv.wheelbase_m)
+    assert ref["chi"] == pytest.approx(0.01 + beta)
+    assert ref["yaw_rate"] == pytest.approx(20.0 * np.cos(beta) * np.tan(0.02) / suv.wheelbase_m)
+    x8 = np.zeros(14)
+    x8[0], x8[1], x8[9] = 20.0, 20.0 * np.tan(beta), 0.01  # velocity at beta to the body
+    back = planner_state_from_plant(model, suv, x8, 20.0, 0.02)
+    assert back[model.ix("psi_e")] == pytest.approx(0.01, abs=1e-9)
