@@ -665,7 +665,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``ltplan`` command; returns the exit status (0 ok, 1 failure, 2 bad input, 130 Ctrl-C)."""
+    """Run the ``ltplan`` command; returns the exit status (0 ok, 1 failure, 2 bad input, 130 Ctrl-C).
+
+    SIGTERM is handled like Ctrl-C (it raises :class:`KeyboardInterrupt` in the command), so a
+    terminated run also keeps its outputs so far and says where they are.
+    """
     parser = build_parser()
     try:
         args, extra = parser.parse_known_args(None if argv is None else list(argv))
@@ -681,6 +685,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         names = ", ".join(sorted(parser._subparsers._group_actions[0].choices))  # type: ignore[union-attr]
         _error_line(f"no command given; choose one of {names} (see '{PROG} --help')")
         return EXIT_USAGE
+    import signal
+
+    def _terminate(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        previous_sigterm = signal.signal(signal.SIGTERM, _terminate)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM here
+        previous_sigterm = None
     try:
         return int(args.handler(args) or 0)
     except InputError as exc:
@@ -688,8 +701,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         out = getattr(args, "out", None)
-        where = (f"outputs written so far are in {out}/" if out and Path(out).is_dir() and any(Path(out).iterdir())
-                 else "no outputs were written")
+        files = sorted(p.name for p in Path(out).iterdir() if p.is_file()) if out and Path(out).is_dir() else []
+        listed = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
+        where = f"outputs written so far are in {out}/: {listed}" if files else "no outputs were written"
         print(file=sys.stdout, flush=True)
         print(f"{PROG}: interrupted; {where}", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -697,6 +711,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_FAILURE
+    finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
 
 
 if __name__ == "__main__":

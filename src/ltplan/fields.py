@@ -3,13 +3,15 @@
 A :class:`Table` wraps one TOML table (a ``dict``) with the file name and the dotted path of the
 table, so that every error names ``file: table.key = value: reason``. Unknown keys are errors:
 after reading, :meth:`Table.finish` rejects any key that was not asked for, with a "did you
-mean" hint for near misses.
+mean" hint for near misses. Numbers must be finite and at most :data:`MAX_MAGNITUDE` in
+magnitude; strings must not contain NUL characters.
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,23 @@ def load_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(Path(path).name, "", f"malformed TOML: {exc}") from None
+
+
+#: Largest magnitude a number in a vehicle or scenario file may have. Far beyond every
+#: physical value the files hold (the largest are powers ~1e5 W and stiffnesses ~1e6 N m/rad),
+#: it keeps products and squares of inputs far from floating-point overflow.
+MAX_MAGNITUDE = 1e12
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def key_name(key: object) -> str:
+    """A key as it is written in TOML: bare if it can be, else quoted (so that a key with
+    spaces, control characters or line breaks cannot break the one-line message)."""
+    text = str(key)
+    if _BARE_KEY.fullmatch(text):
+        return text
+    return '"' + text.encode("unicode_escape").decode("ascii").replace('"', '\\"') + '"'
 
 
 class Table:
@@ -80,7 +99,8 @@ class Table:
             if key not in keys:
                 hint = difflib.get_close_matches(key, keys, n=1)
                 reason = "unknown key" + (f" (did you mean '{hint[0]}'?)" if hint else "")
-                raise InputError(self.source, self.field(key), f"{reason}; known keys: {', '.join(sorted(keys))}")
+                raise InputError(self.source, self.field(key_name(key)),
+                                 f"{reason}; known keys: {', '.join(sorted(keys))}")
         return self
 
     # -- typed getters -----------------------------------------------------------------
@@ -100,9 +120,14 @@ class Table:
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(key, f"must be a number, not {type(value).__name__}", value)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise self.error(key, "is out of range (too large for a number)", value) from None
         if not math.isfinite(value):
             raise self.error(key, "must be a finite number", value)
+        if abs(value) > MAX_MAGNITUDE:
+            raise self.error(key, f"is implausibly large (the limit is {MAX_MAGNITUDE:g} in magnitude)", value)
         if positive and value <= 0:
             raise self.error(key, "must be positive", value)
         if nonnegative and value < 0:
@@ -131,6 +156,8 @@ class Table:
             return value
         if not isinstance(value, str):
             raise self.error(key, f"must be a string, not {type(value).__name__}", value)
+        if "\x00" in value:  # never meaningful; a path with one cannot be opened
+            raise self.error(key, "must not contain NUL characters", value)
         if choices is not None and value not in choices:
             raise self.error(key, f"must be one of {', '.join(choices)}", value)
         return value
@@ -152,8 +179,10 @@ class Table:
             raise self.error(key, f"must be a list of numbers, not {type(value).__name__}", value)
         out = []
         for item in value:
-            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not _finite_float(item):
                 raise self.error(key, "must be a list of finite numbers", value)
+            if abs(float(item)) > MAX_MAGNITUDE:
+                raise self.error(key, f"holds an implausibly large number (the limit is {MAX_MAGNITUDE:g})", value)
             out.append(float(item))
         if length is not None and len(out) != length:
             raise self.error(key, f"must have {length} entries, not {len(out)}", value)
@@ -184,7 +213,14 @@ class Table:
                 hint = difflib.get_close_matches(key, sorted(self._used), n=1)
                 reason = "unknown key" + (f" (did you mean '{hint[0]}'?)" if hint else "")
                 known = ", ".join(sorted(self._used))
-                raise InputError(self.source, self.field(key), f"{reason}; known keys: {known}")
+                raise InputError(self.source, self.field(key_name(key)), f"{reason}; known keys: {known}")
+
+
+def _finite_float(value: int | float) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 _REQUIRED = object()

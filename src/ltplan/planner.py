@@ -2,12 +2,27 @@
 
 :meth:`Planner.step` takes the measured planner state (absolute ``s``), the previously applied
 input, the obstacles at the current time and the road, and returns a :class:`PlanResult`. It
-never raises on a failed solve: it returns the shifted previous plan, flagged, so that the caller
-can go on (the run records every fallback).
+never raises on a failed solve (an IPOPT error, the iteration or CPU-time limit, a NaN, or a
+start the NLP cannot represent). It falls back, in order, to
+
+1. the shifted previous plan (the cold guess, i.e. the previous input held, when there is none),
+   for up to ``max_fallback_steps`` consecutive failures, then
+2. an emergency plan (:meth:`Planner.emergency_plan`): brake at ``EMERGENCY_DECEL_MU`` x mu g
+   while a simple feedback holds the lane centre, simulated with the planner's own model over
+   the horizon; the warm start is reset, so the next step solves cold.
+
+Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the result
+(:attr:`PlanResult.fallback`: 0 none, 1 shifted plan, 2 emergency plan) and logged (logger
+``ltplan.planner``, level INFO). A successful solve ends the fallback chain.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import math
+import signal
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +30,81 @@ import numpy as np
 from .obstacles import Obstacle, ellipse_semi_axes
 from .ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
 from .road import Road
-from .vehicle import VehicleParams
+from .vehicle import G, VehicleParams
+
+log = logging.getLogger(__name__)
+
+#: Fallback codes of :attr:`PlanResult.fallback` (the ``fallback`` log column) and their names.
+FALLBACK_NONE, FALLBACK_SHIFTED, FALLBACK_EMERGENCY = 0, 1, 2
+FALLBACK_KINDS = ("none", "shifted", "emergency")
+
+#: Emergency plan: braking deceleration as a fraction of mu g ...
+EMERGENCY_DECEL_MU = 0.8
+#: ... and the total friction use it may reach with the lateral acceleration of lane keeping.
+EMERGENCY_FRICTION_USE = 0.95
+#: Lane-keeping feedback of the emergency plan: desired heading error -atan(K_Y e_y / v)
+#: (``K_Y`` [1/s]), tracked by a yaw-rate command K_PSI (psi_d - psi_e) [1/s] plus the road's
+#: curvature feed-forward; the double track adds yaw-rate damping K_R [-].
+EMERGENCY_K_Y = 0.6
+EMERGENCY_K_PSI = 2.5
+EMERGENCY_K_R = 0.3
+EMERGENCY_MAX_HEADING_RAD = 0.3
+#: Lowest speed the planner NLP represents (a variable bound, ``PlannerOCP._variable_bounds``).
+V_MIN_NLP_MPS = 0.5
+#: A measured speed this little below V_MIN_NLP_MPS (integration round-off) is raised to it.
+V_MIN_TOLERANCE_MPS = 1e-3
+
+
+class InterruptLatch:
+    """Notes every Ctrl-C (SIGINT) or SIGTERM while it is active (``hit``), so that none is lost.
+
+    CasADi can swallow the :class:`KeyboardInterrupt` a Python signal handler raises: inside
+    IPOPT's callbacks (IPOPT then stops with ``NonIpopt_Exception_Thrown`` and the solve returns
+    as if it had merely failed), and in its argument conversion (an overload that "fails" is
+    silently tried with the next). The latch wraps the Python-level handlers (Ctrl-C's default
+    one, and the CLI's SIGTERM handler) so that the caller can re-raise the interrupt at a safe
+    point (:meth:`check`). With ``defer=True`` the first signal is only noted (the caller checks
+    at its next safe point, e.g. the end of a simulation step) and a second one goes to the
+    wrapped handler at once. The latch does nothing outside the main thread or for handlers that
+    are not Python callables (SIG_DFL, SIG_IGN).
+    """
+
+    SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM") if hasattr(signal, name))
+
+    def __init__(self, defer: bool = False) -> None:
+        self.defer = defer
+        self.hit = False
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> "InterruptLatch":
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for sig in self.SIGNALS:
+            previous = signal.getsignal(sig)
+            if not callable(previous):
+                continue
+
+            def handler(signum, frame, previous=previous):
+                first = not self.hit
+                self.hit = True
+                if not (first and self.defer):
+                    previous(signum, frame)
+
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(sig, handler)
+                self._previous[sig] = previous
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, previous in self._previous.items():
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(sig, previous)
+        self._previous.clear()
+
+    def check(self) -> None:
+        """Raise :class:`KeyboardInterrupt` if a signal was noted."""
+        if self.hit:
+            raise KeyboardInterrupt
 
 
 @dataclass
@@ -23,13 +112,19 @@ class PlanResult:
     """What one planner step hands back.
 
     ``plan`` holds the states (absolute s) and inputs actually used; ``solved`` is the raw solve
-    (``None`` if the step did not solve); ``fallback`` says whether the shifted previous plan
-    replaced a failed solve.
+    (``None`` if no solve was attempted, e.g. a start below the NLP's minimum speed);
+    ``fallback`` is the fallback code (:data:`FALLBACK_NONE`, :data:`FALLBACK_SHIFTED`,
+    :data:`FALLBACK_EMERGENCY`), ``fallback_kind`` its name (``"none"``, ``"shifted"``,
+    ``"emergency"``).
     """
 
     plan: Plan
     solved: Plan | None
-    fallback: bool
+    fallback: int = FALLBACK_NONE
+
+    @property
+    def fallback_kind(self) -> str:
+        return FALLBACK_KINDS[int(self.fallback)]
 
     @property
     def first_input(self) -> np.ndarray:
@@ -37,18 +132,29 @@ class PlanResult:
 
 
 class Planner:
-    """Receding-horizon wrapper around :class:`PlannerOCP` with primal-dual warm start."""
+    """Receding-horizon wrapper around :class:`PlannerOCP` with primal-dual warm start.
+
+    ``max_fallback_steps``: consecutive failed solves served by the shifted previous plan; the
+    next consecutive failure (and any after it) gets the emergency plan.
+    """
 
     def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True,
-                 codegen: bool = False):
+                 codegen: bool = False, max_fallback_steps: int = 3):
+        if isinstance(max_fallback_steps, bool) or not isinstance(max_fallback_steps, int) or max_fallback_steps < 0:
+            raise ValueError(f"max_fallback_steps must be a non-negative integer, not {max_fallback_steps!r}")
         self.vehicle = vehicle
         self.config = config
         self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
         self.model = self.ocp.model
         self.warm_start = warm_start
+        self.max_fallback_steps = max_fallback_steps
         self._step_fn = self.model.rk4_step(config.ts_s, config.rk4_substeps)
         self._prev: Plan | None = None  # last plan (absolute s)
         self._duals: tuple[np.ndarray, np.ndarray] | None = None
+        self.consecutive_failures = 0
+        self.fallback_counts = {"shifted": 0, "emergency": 0}
+        self.n_steps = 0
+        self._k_us = float(vehicle.understeer_gradient_rad_per_mps2()) if self.model.name == "double_track" else 0.0
 
     def reset(self) -> None:
         """Forget the warm start (next step starts cold)."""
@@ -75,7 +181,8 @@ class Planner:
         inputs = np.vstack([prev.inputs[1:], prev.inputs[-1:]])
         last = states[-2]
         kappa = float(road.kappa(last[mod.ix("s")]))
-        states[-1] = np.asarray(self._step_fn(last, inputs[-1], kappa)).ravel()
+        tail = np.asarray(self._step_fn(last, inputs[-1], kappa)).ravel()
+        states[-1] = tail if np.all(np.isfinite(tail)) else last
         states[:, mod.ix("x_t")] -= ts
         states[0] = x0
         return states, inputs
@@ -108,6 +215,86 @@ class Planner:
             out[1:, iy] = np.where(inside, target, out[1:, iy])
         return out
 
+    # -- emergency plan -----------------------------------------------------------------------
+    def emergency_input(self, x: np.ndarray, u_prev: np.ndarray, kappa: float, y_ref: float) -> np.ndarray:
+        """One input of the emergency law at state ``x``: brake, hold the lane centre ``y_ref``.
+
+        Longitudinal: decelerate at ``EMERGENCY_DECEL_MU`` mu g, less near standstill so that the
+        speed reaches 0 at the end of a sample instead of going negative. Lateral: a yaw-rate
+        command from the heading and lane errors (plus the road curvature), limited so that
+        braking and lateral acceleration together use at most ``EMERGENCY_FRICTION_USE`` of the
+        friction, mapped to this model's lateral input and held within its angle and rate limits.
+        """
+        mod, veh, ts = self.model, self.vehicle, self.config.ts_s
+        name = mod.name
+        mu_g = veh.mu * G
+        v = max(float(x[mod.ix("v")]), 0.0)
+        psi_e, y_e, zeta = float(x[mod.ix("psi_e")]), float(x[mod.ix("y_e")]), float(x[mod.ix("zeta")])
+        a_brake = min(EMERGENCY_DECEL_MU * mu_g, v / ts)
+        a_lat_max = math.sqrt(max(EMERGENCY_FRICTION_USE**2 - EMERGENCY_DECEL_MU**2, 0.0)) * mu_g
+        u = np.zeros(mod.nu)
+        # lateral: desired yaw rate
+        v_fb = max(v, 1.0)
+        psi_d = -math.atan(EMERGENCY_K_Y * (y_e - y_ref) / v_fb)
+        psi_d = min(max(psi_d, -EMERGENCY_MAX_HEADING_RAD), EMERGENCY_MAX_HEADING_RAD)
+        psidot = kappa * v + EMERGENCY_K_PSI * (psi_d - psi_e)
+        if v > 1e-6:
+            psidot = min(max(psidot, -a_lat_max / v), a_lat_max / v)
+        L = veh.wheelbase_m
+        rate = veh.max_steer_rate_radps * ts  # allowed change of the road-wheel angle per sample
+        lat_prev = float(u_prev[0])
+        if name == "particle":
+            # psidot = v delta / L: the steering limits mapped to this model's input (ocp.py)
+            v_lim = max(v, 1.0)
+            lat = psidot
+            step = rate * v_lim / L
+            lat = min(max(lat, lat_prev - step), lat_prev + step)
+            cap = v_lim * math.tan(veh.max_steer_rad) / L
+            lat = min(max(lat, -cap), cap)
+        else:
+            if v < V_MIN_NLP_MPS:
+                lat = lat_prev  # near standstill: hold the wheel
+            else:
+                lat = math.atan(L * psidot / v)
+                if name == "double_track":
+                    lat += self._k_us * v * psidot
+                    lat += EMERGENCY_K_R * L * (psidot - float(x[mod.ix("r")])) / v
+            lat = min(max(lat, lat_prev - rate), lat_prev + rate)
+            lat = min(max(lat, -veh.max_steer_rad), veh.max_steer_rad)
+        u[0] = lat
+        u[1] = -a_brake * (veh.mass_kg if name == "double_track" else 1.0)
+        # u_CA: keep the collision-avoidance speed zeta with the speed, never below 0
+        u_ca = -a_brake + (v - zeta) / (2 * ts)
+        u[2] = min(max(u_ca, -zeta / ts, -50.0), 50.0)
+        return u
+
+    def emergency_plan(self, x0: np.ndarray, u_prev: np.ndarray, road: Road, y_ref: float,
+                       status: str = "emergency plan") -> Plan:
+        """The emergency plan from ``x0`` (absolute s): :meth:`emergency_input` applied in closed
+        loop to the planner's own model over the horizon (speed clipped at 0)."""
+        mod, N = self.model, self.config.horizon
+        iv, izeta = mod.ix("v"), mod.ix("zeta")
+        states = np.zeros((N + 1, mod.nx))
+        inputs = np.zeros((N, mod.nu))
+        x = np.asarray(x0, dtype=float).copy()
+        x[iv] = max(x[iv], 0.0)
+        x[izeta] = max(x[izeta], 0.0)
+        states[0] = x
+        u_before = np.asarray(u_prev, dtype=float)
+        for k in range(N):
+            kappa = float(road.kappa(x[mod.ix("s")]))
+            u = self.emergency_input(x, u_before, kappa, y_ref)
+            x_next = np.asarray(self._step_fn(x, u, kappa)).ravel()
+            if not np.all(np.isfinite(x_next)):  # keep the plan finite: hold the last state
+                x_next = x.copy()
+                x_next[mod.ix("x_t")] += self.config.ts_s
+            x_next[iv] = max(x_next[iv], 0.0)
+            x_next[izeta] = max(x_next[izeta], 0.0)
+            inputs[k], states[k + 1] = u, x_next
+            x, u_before = x_next, u
+        return Plan(success=False, status=status, iterations=0, solve_time_s=0.0, cost=float("nan"),
+                    states=states, inputs=inputs)
+
     # -- one step -----------------------------------------------------------------------------
     def obstacle_parameters(self, obstacles: list[Obstacle], s_ego: float) -> np.ndarray:
         """Obstacle slot parameters (s relative to the ego) for the NLP."""
@@ -122,35 +309,91 @@ class Planner:
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:
         """Plan from state ``x`` (absolute s, x_t is reset to 0 here)."""
         mod = self.model
+        self.n_steps += 1
         x0 = np.asarray(x, dtype=float).copy()
         x0[mod.ix("x_t")] = 0.0
+        finite_state = bool(np.all(np.isfinite(x0)))
+        if not finite_state:  # go on from the previous plan's prediction of the missing entries
+            predicted = self._prev.states[1].copy() if self._prev is not None else np.zeros(mod.nx)
+            predicted[mod.ix("x_t")] = 0.0
+            x0 = np.where(np.isfinite(x0), x0, predicted)
         s_ego = x0[mod.ix("s")]
-        use_warm = self.warm_start and self._prev is not None
+        u_prev = np.asarray(u_prev, dtype=float)
+        if not np.all(np.isfinite(u_prev)):
+            u_prev = self._prev.inputs[0].copy() if self._prev is not None else np.zeros(mod.nu)
+        # the shifted previous plan: the warm start's guess and the first fallback
+        shifted = self._shifted(self._prev, x0, road) if self._prev is not None else None
+        use_warm = self.warm_start and shifted is not None
         if use_warm:
-            states, inputs = self._shifted(self._prev, x0, road)
+            states, inputs = shifted[0].copy(), shifted[1].copy()
         else:
             states, inputs = self._cold_guess(x0)
             inputs[0] = u_prev
-        obs = self.obstacle_parameters(obstacles, s_ego)
-        states = self._push_out_of_obstacles(states, obs, s_ego, y_bounds)
-        kappa_nodes = np.asarray(road.kappa(states[:, mod.ix("s")]), dtype=float)
-        rel_states = states.copy()
-        rel_states[:, mod.ix("s")] -= s_ego
-        x0_rel = x0.copy()
-        x0_rel[mod.ix("s")] = 0.0
-        p = self.ocp.parameters(x0_rel, np.asarray(u_prev, float), kappa_nodes, y_ref, v_ref, obs)
-        lam_x = lam_g = None
-        if use_warm and self._duals is not None:
-            lam_x, lam_g = self.ocp.shift_duals(*self._duals)
-        plan, raw = self.ocp.solve(p, rel_states, inputs, y_bounds, lam_x, lam_g)
-        plan.states[:, mod.ix("s")] += s_ego
-        if plan.success:
+        if shifted is None:  # no previous plan: the fallback holds the previous input
+            shifted = self._cold_guess(x0)
+            shifted[1][:] = u_prev
+        solved: Plan | None = None
+        raw: dict | None = None
+        if not finite_state:
+            reason = "non-finite state"
+        elif x0[mod.ix("v")] < V_MIN_NLP_MPS - V_MIN_TOLERANCE_MPS:
+            reason = f"speed {x0[mod.ix('v')]:.3f} m/s below the planner's minimum {V_MIN_NLP_MPS:g} m/s"
+        else:
+            reason = None
+            x0[mod.ix("v")] = max(x0[mod.ix("v")], V_MIN_NLP_MPS)  # rounding below the bound
+            obs = self.obstacle_parameters(obstacles, s_ego)
+            states = self._push_out_of_obstacles(states, obs, s_ego, y_bounds)
+            kappa_nodes = np.asarray(road.kappa(states[:, mod.ix("s")]), dtype=float)
+            rel_states = states.copy()
+            rel_states[:, mod.ix("s")] -= s_ego
+            x0_rel = x0.copy()
+            x0_rel[mod.ix("s")] = 0.0
+            p = self.ocp.parameters(x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obs)
+            lam_x = lam_g = None
+            if use_warm and self._duals is not None:
+                lam_x, lam_g = self.ocp.shift_duals(*self._duals)
+            latch = InterruptLatch()
+            try:
+                with latch:
+                    solved, raw = self.ocp.solve(p, rel_states, inputs, y_bounds, lam_x, lam_g)
+            except Exception as exc:
+                latch.check()  # an interrupt that surfaced as another error
+                if not isinstance(exc, (RuntimeError, ValueError, ArithmeticError)):
+                    raise
+                reason = "solver error: " + " ".join(str(exc).split())[:200]  # CasADi/IPOPT error
+            latch.check()  # Ctrl-C / SIGTERM during the solve, swallowed by CasADi
+            if reason is None:
+                solved.states[:, mod.ix("s")] += s_ego
+                if solved.success and not (np.all(np.isfinite(solved.states)) and np.all(np.isfinite(solved.inputs))):
+                    solved.success = False
+                    solved.status = f"non-finite solution ({solved.status})"
+                if solved.success:
+                    self._prev = solved
+                    self._duals = (raw["lam_x"], raw["lam_g"])
+                    self.consecutive_failures = 0
+                    return PlanResult(plan=solved, solved=solved, fallback=FALLBACK_NONE)
+                reason = solved.status
+        # the solve failed (or could not be attempted)
+        self.consecutive_failures += 1
+        timing = dict(iterations=solved.iterations if solved else 0,
+                      solve_time_s=solved.solve_time_s if solved else 0.0)
+        states, inputs = shifted
+        if self.consecutive_failures <= self.max_fallback_steps and np.all(np.isfinite(states)) \
+                and np.all(np.isfinite(inputs)):
+            # fallback 1: the shifted previous plan (without a previous plan: the previous input held)
+            plan = Plan(success=False, status=f"fallback: shifted plan ({reason})", cost=float("nan"),
+                        states=states, inputs=inputs, **timing)
             self._prev = plan
-            self._duals = (raw["lam_x"], raw["lam_g"])
-            return PlanResult(plan=plan, solved=plan, fallback=False)
-        # fallback: the shifted previous plan (or the cold guess when there is none)
-        shifted = Plan(success=False, status=f"fallback ({plan.status})", iterations=plan.iterations,
-                       solve_time_s=plan.solve_time_s, cost=float("nan"), states=states, inputs=inputs)
-        self._prev = shifted
-        self._duals = None
-        return PlanResult(plan=shifted, solved=plan, fallback=True)
+            self._duals = None
+            self.fallback_counts["shifted"] += 1
+            log.info("step %d: solve failed (%s); shifted previous plan (%d consecutive failure(s))",
+                     self.n_steps, reason, self.consecutive_failures)
+            return PlanResult(plan=plan, solved=solved, fallback=FALLBACK_SHIFTED)
+        # fallback 2: the emergency plan; the next step starts cold
+        plan = self.emergency_plan(x0, u_prev, road, y_ref, status=f"fallback: emergency plan ({reason})")
+        plan.iterations, plan.solve_time_s = timing["iterations"], timing["solve_time_s"]
+        self.reset()
+        self.fallback_counts["emergency"] += 1
+        log.info("step %d: solve failed (%s); emergency plan (%d consecutive failure(s))",
+                 self.n_steps, reason, self.consecutive_failures)
+        return PlanResult(plan=plan, solved=solved, fallback=FALLBACK_EMERGENCY)

@@ -6,7 +6,12 @@ Used by ``ltplan run`` and by the paper reproduction. Outputs for a run labelled
   (documented in the README, "Run log columns"), each header ``name [unit]``;
 - ``LABEL_trajectory.png`` (x/y path with ego and obstacles to scale at a few instants) and
   ``LABEL_states.png`` (lateral position, yaw rate, speed and steering against s);
-- ``LABEL_summary.json``: the run's key numbers (:func:`summarise`).
+- ``LABEL_summary.json``: the run's key numbers (:func:`summarise`), among them ``outcome``
+  (``completed``, ``collision``, ``stopped: no collision-free plan``, ``interrupted`` or
+  ``numerical failure at step k``) and ``fallback_counts`` (steps per fallback kind).
+
+An interrupted run (Ctrl-C, SIGTERM via the CLI) keeps its CSV rows so far and writes its summary,
+skips the plots, and re-raises :class:`KeyboardInterrupt`.
 """
 
 from __future__ import annotations
@@ -57,7 +62,7 @@ def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label:
     summary = summarise(log, scenario, vehicle)
     (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     figures: list[Path] = []
-    if plots and log.n_steps:
+    if plots and log.n_steps and not log.interrupted:
         from .plots.run import plot_states, plot_trajectory
 
         figures = [out_dir / f"{label}_trajectory.png", out_dir / f"{label}_states.png"]
@@ -72,21 +77,24 @@ def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label:
 def summarise(log: SimLog, scenario: Scenario, vehicle: VehicleParams) -> dict:
     """Key numbers of a run (SI units; solve times in ms)."""
     if not log.n_steps:
-        return {"steps": 0, "interrupted": log.interrupted}
+        return {"steps": 0, "interrupted": log.interrupted, "outcome": log.outcome,
+                "fallback_counts": log.fallback_counts}
     st = log.column("solve_time") * 1e3
     n_obs = len(scenario.obstacles)
     lo, hi = scenario.ego_bounds(vehicle.width_m)
     y_e = log.column("y_e")
     out = {
         "scenario": scenario.name, "planner": log.planner, "vehicle": vehicle.name, "horizon": log.horizon,
-        "steps": log.n_steps, "interrupted": log.interrupted,
-        "non_converged_steps": log.n_failed, "fallback_steps": int(log.column("fallback").sum()),
+        "steps": log.n_steps, "outcome": log.outcome, "interrupted": log.interrupted,
+        "non_converged_steps": log.n_failed, "fallback_steps": int(np.count_nonzero(log.column("fallback"))),
+        "fallback_counts": log.fallback_counts,
         "collision": bool(log.collided),
         "min_ellipse_value": [float(log.column(f"ellipse_{j}").min()) for j in range(n_obs)],
         "min_clearance_m": [float(log.column(f"clearance_{j}").min()) for j in range(n_obs)],
         "within_road": bool(np.all((y_e >= lo - 1e-3) & (y_e <= hi + 1e-3))),
         "max_abs_y_e_m": float(np.abs(y_e).max()),
-        "max_abs_lat_acc_g": float(np.abs(log.column("a_y")).max() / G),
+        "max_abs_lat_acc_g": float(np.abs(log.column("lat_acc")).max() / G),  # sum(F_y)/m
+        "max_abs_v_r_g": float(np.abs(log.column("a_y")).max() / G),  # speed x yaw rate
         "max_abs_yaw_rate_radps": float(np.abs(log.column("yaw_rate")).max()),
         "final_s_m": float(log.column("s")[-1]), "final_speed_mps": float(log.column("speed")[-1]),
         "solve_time_ms": {"mean": float(st.mean()), "median": float(np.median(st)),

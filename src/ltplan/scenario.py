@@ -7,6 +7,7 @@ numbers of ``experiments.md``; ``curve``: a stopped car in a 150 m radius curve)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -17,7 +18,7 @@ from .models import planner_name
 from .obstacles import Obstacle, ellipse_semi_axes
 from .ocp import PlannerConfig, Weights
 from .road import Road, SegmentRoad, SplineRoad, StraightRoad
-from .vehicle import G
+from .vehicle import PRESETS, G
 
 BUILT_IN = ("paper", "curve")
 
@@ -66,7 +67,7 @@ class Scenario:
                              self.ego_y0_m)
         for i, o in enumerate(self.obstacles):
             dl, dw = ellipse_semi_axes(length_m, width_m, o.length_m, o.width_m, y_buffer_m)
-            if ((self.ego_y0_m - o.y0_m) / dw) ** 2 + ((self.ego_s0_m - o.s0_m) / dl) ** 2 < 1.0:
+            if math.hypot((self.ego_y0_m - o.y0_m) / dw, (self.ego_s0_m - o.s0_m) / dl) < 1.0:  # no overflow
                 raise InputError(self.source, f"obstacle[{i}]",
                                  f"obstacle '{o.name}' overlaps the ego's start (inside its collision ellipse)")
         if self.road.kappa_max_abs * max(abs(self.y_left_edge_m), abs(self.y_right_edge_m)) >= 0.95:
@@ -138,7 +139,7 @@ def parse_scenario(data: dict, src: str) -> Scenario:
     ego["v_ref"] = ego_t.number("reference_speed_mps", ego["speed"], positive=True, hi=80.0)
     ego_t.finish()
 
-    vehicle = veh_t.string("preset", "suv")
+    vehicle = veh_t.string("preset", "suv", choices=PRESETS)
     if veh_t.has("file"):
         vehicle = str((Path(src).parent / veh_t.string("file")))
     cg = veh_t.number("cg_height_factor", 1.0, positive=True, lo=0.5, hi=2.0)

@@ -3,6 +3,15 @@
 The plant is a replaceable part. :class:`OwnModelPlant` propagates the planner's own model (the
 paper's set-up) with a finer RK4 than the planner's shooting. Each step is logged as one row of
 named values (:data:`SimLog.rows`); :func:`log_units` gives every column's unit.
+
+Safety checks made every step (the outcome of a run is :attr:`SimLog.outcome`):
+
+- the input and the propagated state must be finite; otherwise the run stops at once, the
+  non-finite state is never used, and the outcome is ``"numerical failure at step k"`` (``k``
+  counts planner steps from 0, i.e. the row of the CSV whose propagation failed);
+- the speed is clipped at 0 (the plant must not reverse under emergency braking);
+- a run whose planner is on its emergency plan (no collision-free plan) stops once the speed is
+  below the planner's minimum (0.5 m/s): outcome ``"stopped: no collision-free plan"``.
 """
 
 from __future__ import annotations
@@ -16,9 +25,17 @@ import numpy as np
 
 from .models.base import VehicleModel
 from .obstacles import Obstacle, ellipse_semi_axes, footprint, rectangle_clearance
-from .planner import Planner
+from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, V_MIN_NLP_MPS, InterruptLatch, Planner
 from .scenario import Scenario
 from .vehicle import VehicleParams
+
+
+#: Outcomes of a run (:attr:`SimLog.outcome`; ``numerical failure at step k`` is formatted).
+OUTCOME_COMPLETED = "completed"
+OUTCOME_COLLISION = "collision"
+OUTCOME_STOPPED = "stopped: no collision-free plan"
+OUTCOME_INTERRUPTED = "interrupted"
+OUTCOME_NUMERICAL = "numerical failure at step {k}"
 
 
 class Plant(Protocol):
@@ -57,6 +74,31 @@ class SimLog:
     obstacle_names: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
     interrupted: bool = False
+    #: Why the run ended before its duration ("" if it did not): OUTCOME_STOPPED or a
+    #: formatted OUTCOME_NUMERICAL.
+    stop_reason: str = ""
+
+    @property
+    def outcome(self) -> str:
+        """``completed``, ``collision``, ``stopped: no collision-free plan``, ``interrupted`` or
+        ``numerical failure at step k``; a collision anywhere in the run takes precedence, then
+        a numerical failure or a stop, then an interruption. A run whose duration ends while it
+        is on the emergency plan counts as stopped: it had no collision-free plan."""
+        if self.collided:
+            return OUTCOME_COLLISION
+        if self.stop_reason:
+            return self.stop_reason
+        if self.interrupted:
+            return OUTCOME_INTERRUPTED
+        if self.rows and self.rows[-1]["fallback"] == FALLBACK_EMERGENCY:
+            return OUTCOME_STOPPED
+        return OUTCOME_COMPLETED
+
+    @property
+    def fallback_counts(self) -> dict[str, int]:
+        """Steps per fallback kind other than ``none``: ``{"shifted": n, "emergency": m}``."""
+        codes = [int(r["fallback"]) for r in self.rows]
+        return {kind: codes.count(code) for code, kind in enumerate(FALLBACK_KINDS) if code}
 
     def column(self, name: str) -> np.ndarray:
         return np.array([r[name] for r in self.rows], dtype=float)
@@ -103,45 +145,83 @@ def simulate(scenario: Scenario, vehicle: VehicleParams, planner: Planner | None
 
     ``progress(step, n_steps, row)`` is called after every step; ``on_row(row)`` lets a caller
     write each row as it is made (incremental CSV). Ctrl-C stops the run, keeping the log so far
-    (``SimLog.interrupted``).
+    (``SimLog.interrupted``). The run also stops early on a numerical failure or once the ego
+    has braked to a stop on the emergency plan (module docstring; ``SimLog.outcome``).
     """
     cfg = scenario.planner
     planner = planner or Planner(vehicle, cfg)
     model = planner.model
     ts = cfg.ts_s
     plant = plant or OwnModelPlant(model, ts)
-    road = scenario.road
     n_steps = int(round(scenario.duration_s / ts))
     y_bounds = scenario.ego_bounds(vehicle.width_m)
     log = SimLog(scenario.name, cfg.model, vehicle.name, cfg.horizon,
                  obstacle_names=[o.name for o in scenario.obstacles])
     x = initial_planner_state(model, scenario)
     u_prev = np.zeros(model.nu)
+    iv = model.ix("v")
     t_start = time.perf_counter()
+    # Ctrl-C / SIGTERM: noted, and acted on between steps (a step's row is logged and written
+    # whole, or not at all; CasADi cannot swallow it); a second one interrupts at once
+    latch = InterruptLatch(defer=True)
     try:
-        for k in range(n_steps):
-            t = k * ts
-            obstacles = [o.at(t) for o in scenario.obstacles]
-            result = planner.step(x, u_prev, obstacles, road, scenario.y_ref_m, scenario.v_ref_mps, y_bounds)
-            u = result.first_input.copy()
-            row = _row(model, vehicle, road, t, x, u, result, obstacles, cfg.y_buffer_m)
-            log.rows.append(row)
-            log.plans.append(result.plan.states.copy())
-            if on_row:
-                on_row(row)
-            if progress:
-                progress(k + 1, n_steps, row)
-            kappa = float(road.kappa(x[model.ix("s")]))
-            x = plant.step(x, u, kappa, ts)
-            x[model.ix("x_t")] = 0.0
-            u_prev = u
-            if not np.all(np.isfinite(x)):
-                log.rows[-1]["status"] = "non-finite state after this step; run stopped"
-                break
+        with latch:
+            for k in range(n_steps):
+                latch.check()
+                row, result, u, x_next, failure = _one_step(planner, plant, model, vehicle, scenario, k, x,
+                                                            u_prev, y_bounds)
+                latch.check()
+                if failure:
+                    row["status"] = f"{failure}; run stopped ({row['status']})"
+                    log.stop_reason = OUTCOME_NUMERICAL.format(k=k)
+                elif result.fallback == FALLBACK_EMERGENCY and x_next[iv] < V_MIN_NLP_MPS:
+                    log.stop_reason = OUTCOME_STOPPED
+                log.rows.append(row)
+                log.plans.append(result.plan.states.copy())
+                if on_row:
+                    on_row(row)
+                if progress:
+                    progress(k + 1, n_steps, row)
+                if failure or log.stop_reason:
+                    break
+                x = x_next
+                u_prev = u
+            latch.check()
     except KeyboardInterrupt:
         log.interrupted = True
     log.wall_time_s = time.perf_counter() - t_start
     return log
+
+
+def _one_step(planner, plant, model, vehicle, scenario, k, x, u_prev, y_bounds):
+    """Plan and propagate step ``k``: ``(row, result, u, x_next, failure)``."""
+    cfg, road, ts = scenario.planner, scenario.road, scenario.planner.ts_s
+    t = k * ts
+    obstacles = [o.at(t) for o in scenario.obstacles]
+    result = planner.step(x, u_prev, obstacles, road, scenario.y_ref_m, scenario.v_ref_mps, y_bounds)
+    u = np.asarray(result.first_input, dtype=float).copy()
+    row = _row(model, vehicle, road, t, x, u, result, obstacles, cfg.y_buffer_m)
+    x_next, failure = _propagate(plant, model, road, x, u, ts)
+    return row, result, u, x_next, failure
+
+
+def _propagate(plant: Plant, model: VehicleModel, road, x: np.ndarray, u: np.ndarray,
+               ts: float) -> tuple[np.ndarray, str]:
+    """The plant's next state with the speed clipped at 0, or ``(x, reason)`` if it (or the
+    input) is not finite; a non-finite state is never handed on."""
+    if not np.all(np.isfinite(u)):
+        return x, "non-finite input"
+    try:
+        kappa = float(road.kappa(x[model.ix("s")]))
+        x_next = np.asarray(plant.step(x, u, kappa, ts), dtype=float).ravel().copy()
+    except (RuntimeError, ValueError, ArithmeticError) as exc:  # e.g. a CasADi evaluation error
+        return x, "plant step failed: " + " ".join(str(exc).split())[:200]
+    if x_next.shape != x.shape or not np.all(np.isfinite(x_next)):
+        return x, "non-finite state after this step"
+    x_next[model.ix("x_t")] = 0.0
+    iv = model.ix("v")
+    x_next[iv] = max(x_next[iv], 0.0)
+    return x_next, ""
 
 
 def initial_planner_state(model: VehicleModel, scenario: Scenario) -> np.ndarray:
@@ -174,7 +254,7 @@ def _row(model, vehicle, road, t, x, u, result, obstacles: list[Obstacle], y_buf
                 "iterations": solved.iterations if solved else 0,
                 "converged": int(bool(solved and solved.success)), "fallback": int(result.fallback),
                 "cost": solved.cost if solved and solved.success else math.nan,
-                "status": solved.status if solved else "not solved"})
+                "status": result.plan.status if result.fallback else solved.status})
     ego_box = footprint(s, y_e, vehicle.length_m, vehicle.width_m, road, psi_e)
     for j, o in enumerate(obstacles):
         ox, oy = road.to_cartesian(o.s0_m, o.y0_m)

@@ -28,6 +28,21 @@ UNITS = {"v": "m/s", "psi_e": "rad", "y_e": "m", "s": "m", "v_y": "m/s", "r": "r
 
 #: Smoothing of |alpha| in the slip-excess term of J_alpha [rad].
 SLIP_EXCESS_EPS = 1e-3
+#: Below this wheel speed [m/s] the slip-angle denominators are regularised (see
+#: :func:`slip_denominator`). It is below the planner's minimum speed (0.5 m/s), so the slip
+#: angles the planner sees in normal driving are exactly eq. 4's.
+SLIP_SPEED_EPS = 0.25
+
+
+def slip_denominator(u, eps: float = SLIP_SPEED_EPS):
+    """``|u|`` for ``|u| >= eps``, else ``(u^2 + eps^2) / (2 eps)`` (C1, at least ``eps/2``).
+
+    Used as the longitudinal wheel speed in ``atan2``: the slip angles stay defined and
+    differentiable down to standstill (and while reversing, as in the 8-DOF model), and are
+    unchanged whenever the wheel rolls forward faster than ``eps``.
+    """
+    a = ca.fabs(u)
+    return ca.if_else(a >= eps, a, (u * u + eps * eps) / (2 * eps))
 
 
 def planner_tyre(vehicle: VehicleParams) -> SimplifiedTyre:
@@ -59,7 +74,8 @@ def load_transfer(vehicle: VehicleParams, a_x, a_y):
     return phi, dfz_f, dfz_r, fz
 
 
-def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTyre | None = None) -> VehicleModel:
+def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTyre | None = None,
+          sym=ca.SX) -> VehicleModel:
     """The double-track planner model for ``vehicle``.
 
     Parameters
@@ -81,10 +97,10 @@ def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTy
         a_x, a_y = f_x / m, v_x * r  # F2
         phi, dfz_f, dfz_r, fz = load_transfer(vehicle, a_x, a_y)
         alpha = [
-            delta - ca.atan2(v_y + l_f * r, v_x - t_f * r / 2),
-            delta - ca.atan2(v_y + l_f * r, v_x + t_f * r / 2),
-            -ca.atan2(v_y - l_r * r, v_x - t_r * r / 2),
-            -ca.atan2(v_y - l_r * r, v_x + t_r * r / 2),
+            delta - ca.atan2(v_y + l_f * r, slip_denominator(v_x - t_f * r / 2)),
+            delta - ca.atan2(v_y + l_f * r, slip_denominator(v_x + t_f * r / 2)),
+            -ca.atan2(v_y - l_r * r, slip_denominator(v_x - t_r * r / 2)),
+            -ca.atan2(v_y - l_r * r, slip_denominator(v_x + t_r * r / 2)),
         ]
         fy = [fy_law(a, f, mu) for a, f in zip(alpha, fz)]
         alpha0 = [st.alpha0(ca.fmax(f, 1.0), mu) for f in fz]
@@ -136,4 +152,4 @@ def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTy
             "slip_excess": ca.vertcat(*excess),
         }
 
-    return make_model("double_track", STATES, INPUTS, xdot, outputs, UNITS)
+    return make_model("double_track", STATES, INPUTS, xdot, outputs, UNITS, sym)
