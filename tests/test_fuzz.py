@@ -238,9 +238,6 @@ def test_fuzz_regression_huge_obstacle_position():
     dataclasses.replace(sc, obstacles=(sc.obstacles[0], far)).check_start(4.8, 1.9, 0.15)
 
 
-@pytest.mark.xfail(strict=True, raises=OSError,
-                   reason="ltplan.tires.load_tyre calls Path.exists() on the [tyre].file path, which raises "
-                          "OSError (ENAMETOOLONG) for a too-long name; it should become an InputError there")
 def test_fuzz_regression_tyre_file_name_too_long():
     data = copy.deepcopy(VEHICLE_DATA["suv"])
     data["tyre"]["file"] = "t" * 300 + ".tir"

@@ -368,8 +368,6 @@ def test_blocked_road_new_planner_stops_and_says_so_in_the_summary(wall_cli_run)
     assert set(np.unique(data["fallback"])) <= {FALLBACK_NONE, FALLBACK_SHIFTED, FALLBACK_EMERGENCY}
 
 
-@pytest.mark.xfail(strict=True, reason="needs cmd_run (cli.py) to print sm['outcome'] and return 1 "
-                                       "unless it is 'completed'; remove this marker with that change")
 def test_blocked_road_cli_exits_1_and_prints_the_outcome(wall_cli_run):
     status, out, err, _ = wall_cli_run
     assert status == 1, (out, err)

@@ -472,7 +472,8 @@ def _add_run_parser(subparsers) -> None:
         epilog=(
             "examples:\n  ltplan run paper\n  ltplan run paper --planner particle --horizon 13\n"
             "  ltplan run paper --a-y-max-g 0.3 --vehicle suv --cg-factor 1.05\n  ltplan run my_scenario.toml\n\n"
-            "exit status: 0 done, 1 the run collided or left the road, 2 bad input, 130 interrupted"))
+            "exit status: 0 completed, 1 the run did not complete (collision, stopped with no\n"
+            "collision-free plan, numerical failure) or left the road, 2 bad input, 130 interrupted"))
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name (paper, curve) or a .toml file")
     p.add_argument("--planner", metavar="MODEL", default=None,
                    help="planner model: particle, kinematic or new (double_track); default: the scenario's")
@@ -550,7 +551,9 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"min clearance {clear or '-'}; peak |a_y| {sm['max_abs_lat_acc_g']:.2f} g")
     print(f"Wrote {result.csv_path.name}" + "".join(f", {f.name}" for f in result.figures)
           + f", {label}_summary.json to {out}/")
-    return EXIT_FAILURE if sm["collision"] or not sm["within_road"] else EXIT_OK
+    counts = sm["fallback_counts"]
+    print(f"  outcome: {sm['outcome']}; fallbacks: {counts['shifted']} shifted plan, {counts['emergency']} emergency plan")
+    return EXIT_FAILURE if sm["outcome"] != "completed" or not sm["within_road"] else EXIT_OK
 
 
 def _progress_printer(indent: str) -> Callable[[int, int, dict], None]:

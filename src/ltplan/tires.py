@@ -261,14 +261,18 @@ def load_tyre(spec: str | Path, relative_to: Path | None = None) -> MagicFormula
     text = str(spec)
     if text in TYRE_PRESETS:
         return MagicFormulaTyre.from_tir(preset_tyre_path(text))
-    path = Path(text)
-    if not path.is_absolute() and relative_to is not None:
-        candidate = Path(relative_to) / path
-        if candidate.exists() or not path.exists():
-            path = candidate
-    if path.name in {f"{p}.tir" for p in TYRE_PRESETS} and not path.exists():
-        path = preset_tyre_path(path.stem)
-    if not path.exists():
+    try:
+        path = Path(text)
+        if not path.is_absolute() and relative_to is not None:
+            candidate = Path(relative_to) / path
+            if candidate.exists() or not path.exists():
+                path = candidate
+        if path.name in {f"{p}.tir" for p in TYRE_PRESETS} and not path.exists():
+            path = preset_tyre_path(path.stem)
+        found = path.is_file()
+    except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
+        raise InputError("", "tyre", f"not a usable file name ({exc.__class__.__name__})", text[:80]) from None
+    if not found:
         raise InputError("", "tyre", f"no such tyre file or preset (presets: {', '.join(TYRE_PRESETS)})", text)
     return MagicFormulaTyre.from_tir(path)
 
