@@ -7,6 +7,7 @@ import pytest
 
 from ltplan.closedloop import EightDofPlant, planner_state_from_plant, reference_table
 from ltplan.models import build_model
+from ltplan.ocp import Plan
 from ltplan.road import SegmentRoad, StraightRoad
 from ltplan.vehicle import load_vehicle
 
@@ -30,7 +31,8 @@ def _track_constant_reference(vehicle, road, y0: float, seconds: float = 8.0):
         states[:, model.ix("r")] = 20.0 * kappa
         states[:, model.ix("s")] = x[model.ix("s")] + 2.0 * np.arange(26)
         states[:, model.ix("zeta")] = 20.0
-        x = plant.advance(x, states, np.zeros((25, model.nu)), 0.1 * k, 0.1)
+        plan = Plan(True, "test", 0, 0.0, 0.0, states, np.zeros((25, model.nu)))
+        x = plant.advance(x, plan, 0.1 * k, 0.1)
     return plant
 
 

@@ -132,14 +132,15 @@ class EightDofPlant:
         self.tracker.reset()
         return x_planner
 
-    def advance(self, x_planner: np.ndarray, plan_states: np.ndarray, plan_inputs: np.ndarray, t: float,
-                dt: float) -> np.ndarray:
-        """Track the plan for ``dt`` seconds from time ``t``; return the measured planner state."""
+    def advance(self, x_planner: np.ndarray, plan, t: float, dt: float) -> np.ndarray:
+        """Track ``plan`` (states and inputs at the planner's nodes) for ``dt`` seconds from time
+        ``t``; return the measured state as a planner state. The logged columns are the values
+        at ``t`` (the 8-DOF state and the first tracking command of the interval)."""
         veh, cfg = self.vehicle, self.tracker.config
-        ref = reference_table(plan_states, plan_inputs, self.model, veh, dt)
+        ref = reference_table(plan.states, plan.inputs, self.model, veh, dt)
         n_sub = max(1, int(round(dt / self.ts)))
         nodes = np.arange(cfg.horizon + 1) * self.ts
-        dt_model = self.tracker.model
+        wheels = ("fl", "fr", "rl", "rr")
         for i in range(n_sub):
             tau = i * self.ts + nodes
             refs = np.vstack([np.interp(tau, ref["t"], ref[k]) for k in ("y_e", "chi", "yaw_rate", "speed")])
@@ -162,25 +163,23 @@ class EightDofPlant:
                 clear.append(rectangle_clearance(ego, footprint(ob.s0_m, ob.y0_m, ob.length_m, ob.width_m, self.road)))
             self.trace.append(TraceRow(t_i, x8[11], x8[10], refs[0, 0], x8[2], refs[2, 0], out["lat_acc"], ltr,
                                        cmd.saturated, clear))
-            self.extra = {"cmd_delta": cmd.delta_rad, "cmd_F_X": cmd.force_N,
-                          **{f"cmd_T_{w}": float(tq) for w, tq in zip(("fl", "fr", "rl", "rr"), torques)},
-                          "ref_y_e": refs[0, 0], "ref_yaw_rate": refs[2, 0], "ref_speed": refs[3, 0],
-                          "err_y_e": x8[10] - refs[0, 0], "err_yaw_rate": x8[2] - refs[2, 0],
-                          "tracker_solve_time": cmd.solve_time_s, "tracker_converged": int(cmd.success),
-                          "tracker_saturated": int(cmd.saturated)}
+            if i == 0:
+                self.extra = {
+                    "plant_u": x8[0], "plant_v": x8[1], "plant_r": x8[2], "plant_phi": x8[3], "plant_phidot": x8[4],
+                    "plant_psi_e": x8[9], "plant_y_e": x8[10], "plant_s": x8[11], "plant_lat_acc": out["lat_acc"],
+                    **{f"plant_omega_{w}": x8[5 + j] for j, w in enumerate(wheels)},
+                    **{f"plant_Fz_{w}": float(fz[j]) for j, w in enumerate(wheels)},
+                    "cmd_delta": cmd.delta_rad, "cmd_F_X": cmd.force_N,
+                    **{f"cmd_T_{w}": float(tq) for w, tq in zip(wheels, torques)},
+                    "ref_y_e": refs[0, 0], "ref_yaw_rate": refs[2, 0], "ref_speed": refs[3, 0],
+                    "err_y_e": x8[10] - refs[0, 0], "err_yaw_rate": x8[2] - refs[2, 0],
+                    "tracker_solve_time": cmd.solve_time_s, "tracker_converged": int(cmd.success),
+                    "tracker_saturated": int(cmd.saturated)}
             self.x8 = np.asarray(self._step(x8, u8, float(kappa[0]))).ravel()
             if not np.all(np.isfinite(self.x8)):
                 raise FloatingPointError(f"8-DOF state became non-finite at t = {t_i + self.ts:.2f} s")
-        x8 = self.x8
-        out = self.eight.output_values(x8, np.concatenate([[self.u_cmd[0]], self.u_cmd[1] * veh.wheel_radius_m
-                                                            * self._share]), float(self.road.kappa(x8[11])))
-        self.extra.update({
-            "plant_u": x8[0], "plant_v": x8[1], "plant_r": x8[2], "plant_phi": x8[3], "plant_phidot": x8[4],
-            "plant_psi_e": x8[9], "plant_y_e": x8[10], "plant_s": x8[11], "plant_lat_acc": out["lat_acc"],
-            **{f"plant_omega_{w}": x8[5 + i] for i, w in enumerate(("fl", "fr", "rl", "rr"))},
-            **{f"plant_Fz_{w}": float(out["Fz"][i]) for i, w in enumerate(("fl", "fr", "rl", "rr"))}})
-        zeta = float(plan_states[min(1, len(plan_states) - 1), self.model.ix("zeta")])
-        return planner_state_from_plant(self.model, veh, x8, zeta, self.u_cmd[0])
+        zeta = float(plan.states[min(1, len(plan.states) - 1), self.model.ix("zeta")])
+        return planner_state_from_plant(self.model, veh, self.x8, zeta, self.u_cmd[0])
 
     def row(self) -> dict:
         """The plant's columns for the step just taken (see :data:`PLANT_UNITS`)."""

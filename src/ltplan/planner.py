@@ -139,12 +139,20 @@ class Planner:
     """
 
     def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True,
-                 codegen: bool = False, max_fallback_steps: int = 3):
+                 codegen: bool = False, max_fallback_steps: int = 3, rti: bool = False):
+        """``codegen``: compile the NLP to C (:mod:`ltplan.codegen`). ``rti``: real-time
+        iteration, one Gauss-Newton SQP step per planner step (:mod:`ltplan.rti`) instead of
+        IPOPT to convergence. ``max_fallback_steps``: consecutive failed solves answered with the
+        shifted previous plan before the emergency plan takes over."""
         if isinstance(max_fallback_steps, bool) or not isinstance(max_fallback_steps, int) or max_fallback_steps < 0:
             raise ValueError(f"max_fallback_steps must be a non-negative integer, not {max_fallback_steps!r}")
         self.vehicle = vehicle
         self.config = config
         self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
+        if rti:
+            from .rti import RtiOCP
+
+            self.ocp = RtiOCP(self.ocp, codegen=codegen)
         self.model = self.ocp.model
         self.warm_start = warm_start
         self.max_fallback_steps = max_fallback_steps

@@ -49,16 +49,22 @@ def scenario_vehicle(scenario: Scenario) -> VehicleParams:
 
 def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label: str | None = None,
                progress: Callable[[int, int, dict], None] | None = None, plots: bool = True,
-               planner: Planner | None = None) -> RunOutput:
-    """Simulate ``scenario`` and write its CSV (incrementally), plots and summary into ``out_dir``."""
+               planner: Planner | None = None, plant=None) -> RunOutput:
+    """Simulate ``scenario`` and write its CSV (incrementally), plots and summary into ``out_dir``.
+
+    ``plant``: what the planner drives (default: its own model, the paper's set-up; or
+    :class:`ltplan.closedloop.EightDofPlant`), whose extra columns join the CSV.
+    """
     scenario.check_start(vehicle.length_m, vehicle.width_m, scenario.planner.y_buffer_m)
     label = label or run_label(scenario, vehicle)
     out_dir.mkdir(parents=True, exist_ok=True)
     planner = planner or Planner(vehicle, scenario.planner)
     units = log_units(planner.model, len(scenario.obstacles))
+    if plant is not None:
+        units.update(plant.units)
     csv_path = out_dir / f"{label}.csv"
     with CsvAppender(csv_path, units) as appender:
-        log = simulate(scenario, vehicle, planner=planner, progress=progress, on_row=appender.append)
+        log = simulate(scenario, vehicle, planner=planner, plant=plant, progress=progress, on_row=appender.append)
     summary = summarise(log, scenario, vehicle)
     (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     figures: list[Path] = []

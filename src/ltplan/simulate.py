@@ -25,6 +25,7 @@ import numpy as np
 
 from .models.base import VehicleModel
 from .obstacles import Obstacle, ellipse_semi_axes, footprint, rectangle_clearance
+from .ocp import Plan
 from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, V_MIN_NLP_MPS, InterruptLatch, Planner
 from .scenario import Scenario
 from .vehicle import VehicleParams
@@ -39,22 +40,51 @@ OUTCOME_NUMERICAL = "numerical failure at step {k}"
 
 
 class Plant(Protocol):
-    """A plant advances the planner-state ``x`` by ``dt`` under input ``u``."""
+    """What the simulation drives: it takes the planner's plan and returns the measured state.
 
-    def step(self, x: np.ndarray, u: np.ndarray, kappa: float, dt: float) -> np.ndarray: ...
+    ``units``: extra log columns (name -> unit) that :meth:`row` fills for each step.
+    """
+
+    units: dict[str, str]
+
+    def reset(self, x0: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
+        """Start at planner state ``x0``; return the measured planner state."""
+        ...
+
+    def advance(self, x: np.ndarray, plan: Plan, t: float, dt: float) -> np.ndarray:
+        """Carry out ``plan`` (made at time ``t`` from ``x``) for ``dt``; return the next state."""
+        ...
+
+    def row(self) -> dict:
+        """The extra columns for the step just taken."""
+        ...
 
 
 class OwnModelPlant:
-    """The planner's own model as plant, integrated with RK4 at ``substeps`` per sample."""
+    """The planner's own model as plant (the paper's set-up): the plan's first input is held for
+    the sample and integrated with RK4 at ``substeps`` per sample."""
 
-    def __init__(self, model: VehicleModel, dt: float, substeps: int = 4):
+    units: dict[str, str] = {}
+
+    def __init__(self, model: VehicleModel, dt: float, substeps: int = 4, road=None):
         self.model = model
         self._step = model.rk4_step(dt, substeps)
         self.dt = dt
+        self.road = road
+
+    def reset(self, x0, obstacles=()):
+        return x0
+
+    def advance(self, x, plan, t, dt):
+        kappa = float(self.road.kappa(x[self.model.ix("s")])) if self.road is not None else 0.0
+        return self.step(x, plan.inputs[0], kappa, dt)
 
     def step(self, x, u, kappa, dt):
         assert abs(dt - self.dt) < 1e-12
         return np.asarray(self._step(x, u, kappa)).ravel()
+
+    def row(self) -> dict:
+        return {}
 
 
 @dataclass
@@ -152,12 +182,12 @@ def simulate(scenario: Scenario, vehicle: VehicleParams, planner: Planner | None
     planner = planner or Planner(vehicle, cfg)
     model = planner.model
     ts = cfg.ts_s
-    plant = plant or OwnModelPlant(model, ts)
+    plant = plant or OwnModelPlant(model, ts, road=scenario.road)
     n_steps = int(round(scenario.duration_s / ts))
     y_bounds = scenario.ego_bounds(vehicle.width_m)
     log = SimLog(scenario.name, cfg.model, vehicle.name, cfg.horizon,
                  obstacle_names=[o.name for o in scenario.obstacles])
-    x = initial_planner_state(model, scenario)
+    x = plant.reset(initial_planner_state(model, scenario), scenario.obstacles)
     u_prev = np.zeros(model.nu)
     iv = model.ix("v")
     t_start = time.perf_counter()
@@ -201,19 +231,19 @@ def _one_step(planner, plant, model, vehicle, scenario, k, x, u_prev, y_bounds):
     result = planner.step(x, u_prev, obstacles, road, scenario.y_ref_m, scenario.v_ref_mps, y_bounds)
     u = np.asarray(result.first_input, dtype=float).copy()
     row = _row(model, vehicle, road, t, x, u, result, obstacles, cfg.y_buffer_m)
-    x_next, failure = _propagate(plant, model, road, x, u, ts)
+    x_next, failure = _propagate(plant, model, x, result.plan, t, ts)
+    row.update(plant.row())
     return row, result, u, x_next, failure
 
 
-def _propagate(plant: Plant, model: VehicleModel, road, x: np.ndarray, u: np.ndarray,
+def _propagate(plant: Plant, model: VehicleModel, x: np.ndarray, plan, t: float,
                ts: float) -> tuple[np.ndarray, str]:
     """The plant's next state with the speed clipped at 0, or ``(x, reason)`` if it (or the
     input) is not finite; a non-finite state is never handed on."""
-    if not np.all(np.isfinite(u)):
+    if not np.all(np.isfinite(plan.inputs[0])):
         return x, "non-finite input"
     try:
-        kappa = float(road.kappa(x[model.ix("s")]))
-        x_next = np.asarray(plant.step(x, u, kappa, ts), dtype=float).ravel().copy()
+        x_next = np.asarray(plant.advance(x, plan, t, ts), dtype=float).ravel().copy()
     except (RuntimeError, ValueError, ArithmeticError) as exc:  # e.g. a CasADi evaluation error
         return x, "plant step failed: " + " ".join(str(exc).split())[:200]
     if x_next.shape != x.shape or not np.all(np.isfinite(x_next)):
