@@ -22,7 +22,7 @@ def test_quick_pipeline_writes_every_output(tmp_path, capsys):
     assert code == 0
     for name in ("report.md", "report.html", "summary.json"):
         assert (out / name).stat().st_size > 1000, name
-    assert set(summary["figures"]) == {"fig4", "fig7", "fig8", "fig9", "fig10"}
+    assert {"fig4", "fig7", "fig8", "fig9", "fig10", "fig_exp5_N13"} <= set(summary["figures"])
     for fig in summary["figures"].values():
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(summary["runs"]) == 8  # 2 horizons x (particle, kinematic, new at 0.95 and 1.05 h_cg)
@@ -41,10 +41,16 @@ def test_quick_pipeline_writes_every_output(tmp_path, capsys):
     params = {p["parameter"]: p for p in summary["parameters"]}
     assert "chosen" in params["Q (y_e, v, v - zeta)"]["source"]
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 5  # self-contained
+    assert html.count("data:image/png;base64,") == len(summary["figures"]) == 6  # self-contained
+    exp5 = summary["experiment5"]
+    assert [r["label"] for r in exp5["runs"]] == ["particle", "new"]  # quick mode: N = 13, 1.05 h_cg
+    assert exp5["verdict"]["verdict"] in ("supported", "not supported")
+    for run in exp5["runs"]:
+        assert (out / run["csv"]).exists()
+        assert {"lateral_error_max_m", "min_clearance_m", "collision", "saturation_time_s"} <= set(run["metrics"])
     assert "QUICK MODE" in (out / "report.md").read_text()
     printed = capsys.readouterr().out
-    assert "Findings:" in printed and "[9/9]" in printed
+    assert "Findings:" in printed and "[11/11]" in printed
 
 
 @pytest.fixture(scope="module")

@@ -486,6 +486,11 @@ def _add_run_parser(subparsers) -> None:
     p.add_argument("--a-y-max-g", type=float, default=None, metavar="G",
                    help="add the constraint |a_y| <= G g (paper's linear-region runs: 0.3)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated time [s]")
+    p.add_argument("--plant", choices=("own", "8dof"), default="own",
+                   help="what the planner drives: its own model (the paper's set-up) or the 8-DOF vehicle "
+                        "through the tracking NMPC (closed loop, 0.05 s)")
+    p.add_argument("--codegen", action="store_true",
+                   help="compile the planner's NLP to C first (cached; faster solves)")
     add_out_option(p, "run-out")
     p.add_argument("--no-plots", action="store_true", help="write the CSV and summary only")
     p.set_defaults(handler=cmd_run)
@@ -536,10 +541,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from .planner import Planner
 
-    planner = Planner(vehicle, cfg)
+    planner = Planner(vehicle, cfg, codegen=args.codegen)
+    plant = None
+    if args.plant == "8dof":
+        from .closedloop import EightDofPlant
+
+        plant = EightDofPlant(vehicle, planner.model, scenario.road)
+        label += "_closed_loop"
     print(f"done in {time.perf_counter() - t0:.1f} s", flush=True)
     progress = _progress_printer("  ")
-    result = run_to_dir(scenario, vehicle, out, label, progress=progress, plots=not args.no_plots, planner=planner)
+    result = run_to_dir(scenario, vehicle, out, label, progress=progress, plots=not args.no_plots, planner=planner,
+                        plant=plant)
     sm = result.summary
     if sys.stdout.isatty():
         print()
@@ -551,6 +563,13 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"min clearance {clear or '-'}; peak |a_y| {sm['max_abs_lat_acc_g']:.2f} g")
     print(f"Wrote {result.csv_path.name}" + "".join(f", {f.name}" for f in result.figures)
           + f", {label}_summary.json to {out}/")
+    if plant is not None:
+        m = plant.metrics()
+        print(f"  closed loop (8-DOF): lateral tracking error max {m['lateral_error_max_m']:.2f} m, "
+              f"RMS {m['lateral_error_rms_m']:.3f} m; yaw-rate error max {m['yaw_rate_error_max_radps']:.3f} rad/s; "
+              f"peak {m['peak_lat_acc_g']:.2f} g; load-transfer ratio {m['peak_load_transfer_ratio']:.2f}; "
+              f"tracker saturated {m['saturation_time_s']:.2f} s; footprint collision "
+              f"{'YES' if m['collision'] else 'no'}")
     counts = sm["fallback_counts"]
     print(f"  outcome: {sm['outcome']}; fallbacks: {counts['shifted']} shifted plan, {counts['emergency']} emergency plan")
     return EXIT_FAILURE if sm["outcome"] != "completed" or not sm["within_road"] else EXIT_OK
@@ -588,7 +607,9 @@ def _add_paper_parser(subparsers) -> None:
             "Fig. 4), experiments 2 and 3 (the paper scenario at N = 25 with |a_y| <= 0.3 g and at\n"
             "N = 13 without it; particle, kinematic and the new planner with the SUV at 0.95 and\n"
             "1.05 h_cg; Figs. 7-10) and experiment 4 (solve-time table beside the paper's Table 1).\n"
-            "Checks the paper's five findings and states, with the numbers, whether each reproduced.\n\n"
+            "Checks the paper's five findings and states, with the numbers, whether each reproduced.\n"
+            "Experiment 5 (the paper's future work): every planner x both SUV variants x both horizons\n"
+            "in closed loop, the 8-DOF vehicle driven by a tracking NMPC, with a verdict on the claim.\n\n"
             "Writes into --out: every run's CSV (written as it goes), fig4/7/8/9/10 PNGs, report.md,\n"
             "a self-contained report.html and summary.json (the numbers behind every claim).\n"
             "The first run compiles the planners' NLPs to C (about 2 minutes; cached afterwards)."),
@@ -599,6 +620,7 @@ def _add_paper_parser(subparsers) -> None:
                    help="shortened runs (11 s scenario, one sine-steer amplitude): a smoke test, not the reproduction")
     p.add_argument("--no-codegen", action="store_true",
                    help="do not compile the planner NLPs to C (no compile wait; slower solves in the timing table)")
+    p.add_argument("--no-closed-loop", action="store_true", help="skip experiment 5 (closed loop)")
     p.add_argument("--baseline-steps", type=int, default=40, metavar="K",
                    help="time the paper-style baseline (Opti, MX, no expand, no codegen) on the first K steps "
                         "of each run for the timing table; 0 to skip")
@@ -614,7 +636,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     out = make_out_dir(args.out)
     print(f"Reproducing Ahmed & Shim (experiments 1-4){' in QUICK mode' if args.quick else ''}; outputs in {out}/")
     res = run_paper(out, quick=args.quick, codegen=not args.no_codegen, progress=lambda m: print(m, flush=True),
-                    step_progress=_progress_printer("      "), baseline_steps=args.baseline_steps)
+                    step_progress=_progress_printer("      "), baseline_steps=args.baseline_steps,
+                    closed_loop=not args.no_closed_loop)
     if sys.stdout.isatty():
         print()
     print("Writing figures and report ...", flush=True)
@@ -629,6 +652,11 @@ def cmd_paper(args: argparse.Namespace) -> int:
              f"{t['paper_mean_ms']:.0f}", f"{t['speedup_vs_paper']:.0f}x",
              f"{t['paper_style_mean_ms']:.1f}" if "paper_style_mean_ms" in t else "-"] for t in summary["timing"]]
     print(format_table(["planner", "N", "mean", "median", "p95", "paper mean", "paper/ltplan", "paper-style here"], rows))
+    exp5 = summary.get("experiment5")
+    if exp5:
+        print(f"\nExperiment 5 (closed loop, 8-DOF + tracking NMPC): the paper's claim is {exp5['verdict']['verdict'].upper()}")
+        for text in exp5["verdict"]["statements"]:
+            print(f"  {text}")
     print(f"\nDone in {res.wall_time_s:.0f} s (compiling {res.compile_time_s:.0f} s). Report: {out}/report.html, "
           f"{out}/report.md; numbers: {out}/summary.json")
     if res.interrupted:

@@ -395,10 +395,11 @@ class PlannerOCP:
         return np.concatenate([x0_rel, u_prev, kappa_nodes, [y_ref, v_ref], obs.ravel()])
 
     def variable_bounds(self, y_bounds: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled bounds of the decision vector with the lane bounds (8j) on y_e at every node."""
+        """Scaled bounds of the decision vector with the lane bounds (8j) on y_e at nodes 1..N
+        (node 0 is the measured state: bounding it could only make the problem infeasible)."""
         lbx, ubx = self._lbx_template.copy(), self._ubx_template.copy()
         iy = self.model.ix("y_e")
-        rows = np.arange(self.config.horizon + 1) * self.stage_width + iy
+        rows = np.arange(1, self.config.horizon + 1) * self.stage_width + iy
         lbx[rows] = y_bounds[0] / self.x_scale[iy]
         ubx[rows] = y_bounds[1] / self.x_scale[iy]
         return lbx, ubx

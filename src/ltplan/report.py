@@ -128,7 +128,7 @@ def parameter_rows(res: PaperResults) -> list[list[str]]:
 
 
 def build_blocks(res: PaperResults, findings: list[dict], timing: list[dict], figures: dict[str, str],
-                 machine: dict, command: str) -> list[Block]:
+                 machine: dict, command: str, closed: dict | None = None) -> list[Block]:
     b: list[Block] = []
     b.append(Block("h1", "ltplan: reproduction of Ahmed & Shim, 'Consideration of Vehicle Characteristics on the "
                          "Motion Planner Algorithm'"))
@@ -213,10 +213,41 @@ def build_blocks(res: PaperResults, findings: list[dict], timing: list[dict], fi
         b.append(Block("p", "Paper-style: the same model, cost and constraints through CasADi's Opti stack with MX "
                             "expressions, no expand, no code generation, warm-started, on this machine "
                             "(timed on the first steps of each run)."))
+    if closed is not None:
+        b.extend(_closed_loop_blocks(res, closed, figures))
     b.append(Block("h2", "Parameters used"))
     b.append(Block("table", headers=["parameter", "value", "unit", "source"], rows=parameter_rows(res)))
     b.append(Block("p", "Finding criteria (chosen before the runs): "
                         + "; ".join(f"{k} = {v:g}" for k, v in CRITERIA.items()) + "."))
+    return b
+
+
+def _closed_loop_blocks(res: PaperResults, closed: dict, figures: dict[str, str]) -> list[Block]:
+    """Experiment 5: the table of closed-loop runs, the figures and the verdict on the claim."""
+    b = [Block("h2", "Experiment 5: closed loop, 8-DOF vehicle with a tracking controller (the paper's future work)"),
+         Block("p", "Each planner replans every 0.1 s from the measured state of the 8-DOF vehicle (Magic Formula "
+                    "tyres, dynamic load transfer); a tracking NMPC on the double-track model (0.05 s, 10 nodes) turns "
+                    "its reference (lateral position, course, yaw rate, speed) into the road-wheel angle and wheel "
+                    "torques, within the steering angle and rate limits, the power limit and the friction ellipse. "
+                    "Errors are measured at the controller rate against the latest plan; clearance is between the "
+                    "8-DOF vehicle's footprint and the obstacles' footprints."),
+         Block("table", headers=["N", "planner", "SUV", "outcome", "lat. error max [m]", "lat. error RMS [m]",
+                                 "yaw-rate error max [rad/s]", "peak a_y [g]", "peak LTR", "min clearance [m]",
+                                 "collision", "tracker saturated [s]", "CSV"],
+               rows=[[r.horizon, r.planner_label, f"{r.cg_factor:g} h_cg", r.summary["outcome"],
+                      _fmt(r.metrics["lateral_error_max_m"]), _fmt(r.metrics["lateral_error_rms_m"]),
+                      _fmt(r.metrics["yaw_rate_error_max_radps"]), _fmt(r.metrics["peak_lat_acc_g"]),
+                      _fmt(r.metrics["peak_load_transfer_ratio"]),
+                      ", ".join(_fmt(c) for c in r.metrics["min_clearance_m"]), _fmt(r.metrics["collision"]),
+                      _fmt(r.metrics["saturation_time_s"]), r.csv] for r in res.closed_loop])]
+    for key in sorted(k for k in figures if k.startswith("fig_exp5")):
+        b.append(Block("figure", f"Experiment 5, {key.split('_')[-1].replace('N', 'N = ')}: planned (dashed) and "
+                                 "driven (solid) lateral position", path=figures[key]))
+    b.append(Block("h3", f"Verdict on the paper's claim: {closed['verdict'].upper()}"))
+    b.append(Block("p", "Claim: particle and kinematic planners hand a high-CG vehicle trajectories it cannot follow "
+                        "near the limit. Criterion (chosen): " + closed["criteria"] + "."))
+    for text in closed["statements"]:
+        b.append(Block("p", text))
     return b
 
 
@@ -320,10 +351,20 @@ def write_report(res: PaperResults, command: str = "ltplan paper") -> dict:
         if new:
             figures[loads] = str(out / f"{loads}_load_transfer_N{horizon}.png")
             plot_load_transfer(new, Path(figures[loads]), f"Fig. {loads[3:]}: new planner, {cond}")
+    from .experiments.closed_loop import verdict as closed_loop_verdict
+    from .plots.paper import plot_planned_vs_driven
+
+    for horizon in sorted({r.horizon for r in res.closed_loop}, reverse=True):
+        runs = [r for r in res.closed_loop if r.horizon == horizon]
+        key = f"fig_exp5_N{horizon}"
+        figures[key] = str(out / f"exp5_planned_vs_driven_N{horizon}.png")
+        plot_planned_vs_driven(runs, res.scenario, Path(figures[key]),
+                               f"Experiment 5: planned and driven paths in closed loop, N = {horizon}")
+    closed = closed_loop_verdict(res.closed_loop) if res.closed_loop else None
     findings = check_findings(res)
     timing = timing_table(res)
     machine = machine_description()
-    blocks = build_blocks(res, findings, timing, figures, machine, command)
+    blocks = build_blocks(res, findings, timing, figures, machine, command, closed)
     (out / "report.md").write_text(to_markdown(blocks), encoding="utf-8")
     (out / "report.html").write_text(to_html(blocks, out), encoding="utf-8")
     summary = {
@@ -333,7 +374,11 @@ def write_report(res: PaperResults, command: str = "ltplan paper") -> dict:
         "experiment1": res.sine_steer,
         "runs": [dict(experiment=r.experiment, label=r.label, model=r.model, cg_factor=r.cg_factor,
                       horizon=r.horizon, a_y_max_g=r.a_y_max_g, csv=r.csv, **{"summary": r.summary}) for r in res.runs],
-        "findings": findings, "timing": timing, "paper_table1_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1.items()},
+        "findings": findings, "timing": timing,
+        "experiment5": None if closed is None else {
+            "verdict": closed, "runs": [dict(label=r.planner_label, model=r.model, cg_factor=r.cg_factor,
+                                             horizon=r.horizon, metrics=r.metrics, outcome=r.summary["outcome"],
+                                             csv=r.csv) for r in res.closed_loop]}, "paper_table1_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1.items()},
         "criteria": CRITERIA, "parameters": [dict(zip(("parameter", "value", "unit", "source"), r))
                                              for r in parameter_rows(res)],
         "figures": {k: Path(v).name for k, v in figures.items()},

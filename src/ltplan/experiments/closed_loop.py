@@ -39,82 +39,95 @@ class ClosedLoopRun:
     log: object
 
 
+def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, str, str, float]]:
+    """The runs of experiment 5: (experiment, N, a_y limit [g], planner label, model, CG factor).
+
+    Quick mode keeps the particle and the new planner at N = 13 with the loaded SUV.
+    """
+    plan = [(exp, horizon, ay, label, model, cg) for exp, horizon, ay in EXPERIMENTS
+            for label, model in CLOSED_LOOP_PLANNERS for cg in CG_FACTORS]
+    if quick:
+        plan = [p for p in plan if p[1] == 13 and p[5] == 1.05 and p[3] in ("particle", "new")]
+    return plan
+
+
 def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: Callable[[str], None],
-                    step_progress=None, index_offset: int = 0, n_total: int | None = None) -> list[ClosedLoopRun]:
-    """All closed-loop runs of experiment 5; CSVs written as they go."""
+                    plan: list, runs: list, step_progress=None, index_offset: int = 0,
+                    n_total: int | None = None) -> list[ClosedLoopRun]:
+    """The closed-loop runs of ``plan`` (:func:`closed_loop_plan`), appended to ``runs`` as each
+    finishes (so an interrupted experiment keeps the finished runs); CSVs written as they go."""
     from ..planner import Planner
     from ..runner import run_to_dir
 
-    runs = []
-    n_total = n_total or len(EXPERIMENTS) * len(CLOSED_LOOP_PLANNERS) * len(CG_FACTORS)
-    index = index_offset
-    for exp, horizon, ay in EXPERIMENTS:
-        for label, model in CLOSED_LOOP_PLANNERS:
-            for cg in CG_FACTORS:
-                index += 1
-                vehicle = load_vehicle("suv", cg)
-                sc = scenario.with_planner(model=model, horizon=horizon, a_y_max_mps2=None if ay is None else ay * G)
-                progress(f"[{index}/{n_total}] exp5 closed loop: {label} planner, N = {horizon}, SUV {cg:g} h_cg")
-                t0 = time.perf_counter()
-                planner = Planner(vehicle, sc.planner, codegen=codegen)
-                plant = EightDofPlant(vehicle, planner.model, sc.road)
-                csv_label = f"exp5_{model}_N{horizon}_{vehicle.name}".replace("@", "_")
-                out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
-                                 planner=planner, plant=plant)
-                metrics = plant.metrics()
-                runs.append(ClosedLoopRun(f"exp5_N{horizon}", label, model, cg, horizon, metrics, out.summary,
-                                          out.csv_path.name, out.log))
-                progress(f"      lateral error max {metrics['lateral_error_max_m']:.2f} m, peak {metrics['peak_lat_acc_g']:.2f} g, "
-                         f"LTR {metrics['peak_load_transfer_ratio']:.2f}, min clearance "
-                         f"{min(metrics['min_clearance_m']):.2f} m, collision {'YES' if metrics['collision'] else 'no'}, "
-                         f"saturated {metrics['saturation_time_s']:.2f} s ({time.perf_counter() - t0:.0f} s)")
+    n_total = n_total or len(plan)
+    for index, (exp, horizon, ay, label, model, cg) in enumerate(plan, index_offset + 1):
+        vehicle = load_vehicle("suv", cg)
+        sc = scenario.with_planner(model=model, horizon=horizon, a_y_max_mps2=None if ay is None else ay * G)
+        progress(f"[{index}/{n_total}] exp5 closed loop: {label} planner, N = {horizon}, SUV {cg:g} h_cg, "
+                 "8-DOF vehicle + tracking NMPC")
+        t0 = time.perf_counter()
+        planner = Planner(vehicle, sc.planner, codegen=codegen)
+        plant = EightDofPlant(vehicle, planner.model, sc.road)
+        csv_label = f"exp5_{model}_N{horizon}_{vehicle.name}_closed_loop".replace("@", "_")
+        out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
+                         planner=planner, plant=plant)
+        metrics = plant.metrics()
+        runs.append(ClosedLoopRun(exp, label, model, cg, horizon, metrics, out.summary, out.csv_path.name, out.log))
+        progress(f"      {out.summary['outcome']}; lateral error max {metrics['lateral_error_max_m']:.2f} m, "
+                 f"yaw-rate error max {metrics['yaw_rate_error_max_radps']:.2f} rad/s, peak {metrics['peak_lat_acc_g']:.2f} g, "
+                 f"LTR {metrics['peak_load_transfer_ratio']:.2f}, min clearance "
+                 f"{min(metrics['min_clearance_m']):.2f} m, collision {'YES' if metrics['collision'] else 'no'}, "
+                 f"tracker saturated {metrics['saturation_time_s']:.2f} s ({time.perf_counter() - t0:.0f} s)")
     return runs
 
 
-def verdict(runs: list[ClosedLoopRun]) -> dict:
-    """The paper's claim, checked in closed loop: do the particle and kinematic planners hand the
-    high-CG vehicle trajectories it cannot follow near the limit, where the new planner's are
-    followed?
+#: A closed-loop run counts as "not followed" if (chosen criteria, stated in the report):
+FOLLOW_CRITERIA = {
+    "saturation_time_s": 0.2,        # the tracking controller at a limit for this long or longer
+    "yaw_rate_error_max_radps": 0.1,  # or the yaw rate misses the reference by this much
+}
 
-    Compared per horizon: the worst lateral tracking error, collisions, saturation time and
-    minimum clearance of each planner (over both SUV variants).
+
+def not_followed(run: ClosedLoopRun) -> list[str]:
+    """Why the 8-DOF vehicle did not follow the run's plan (empty: it did)."""
+    m, reasons = run.metrics, []
+    if run.summary.get("outcome") != "completed":
+        reasons.append(run.summary.get("outcome", "incomplete"))
+    if m["collision"]:
+        reasons.append("footprint collision")
+    if m["saturation_time_s"] >= FOLLOW_CRITERIA["saturation_time_s"]:
+        reasons.append(f"tracker saturated {m['saturation_time_s']:.2f} s")
+    if m["yaw_rate_error_max_radps"] >= FOLLOW_CRITERIA["yaw_rate_error_max_radps"]:
+        reasons.append(f"yaw-rate error {m['yaw_rate_error_max_radps']:.2f} rad/s")
+    return reasons
+
+
+def verdict(runs: list[ClosedLoopRun]) -> dict:
+    """The paper's claim in closed loop: particle and kinematic planners hand the high-CG SUV
+    trajectories it cannot follow near the limit (N = 13), the new planner's it can follow.
+
+    Supported if at N = 13 every reference planner has more not-followed runs (of the two SUV
+    variants) than the new planner.
     """
-    table = {}
+    per = {}
     for run in runs:
-        key = f"N={run.horizon}"
-        entry = table.setdefault(key, {}).setdefault(run.planner_label, {
-            "lateral_error_max_m": 0.0, "yaw_rate_error_max_radps": 0.0, "collisions": 0,
-            "saturation_time_s": 0.0, "min_clearance_m": np.inf, "peak_lat_acc_g": 0.0})
-        m = run.metrics
-        entry["lateral_error_max_m"] = max(entry["lateral_error_max_m"], m["lateral_error_max_m"])
-        entry["yaw_rate_error_max_radps"] = max(entry["yaw_rate_error_max_radps"], m["yaw_rate_error_max_radps"])
-        entry["collisions"] += int(m["collision"])
-        entry["saturation_time_s"] = max(entry["saturation_time_s"], m["saturation_time_s"])
-        entry["min_clearance_m"] = min(entry["min_clearance_m"], min(m["min_clearance_m"]))
-        entry["peak_lat_acc_g"] = max(entry["peak_lat_acc_g"], m["peak_lat_acc_g"])
-    statements = []
+        entry = per.setdefault(f"N={run.horizon}", {}).setdefault(run.planner_label, {"runs": 0, "not_followed": 0,
+                                                                                     "reasons": []})
+        entry["runs"] += 1
+        why = not_followed(run)
+        entry["not_followed"] += int(bool(why))
+        entry["reasons"] += [f"{run.cg_factor:g} h_cg: {', '.join(why)}"] if why else []
     supported = None
-    near_limit = table.get("N=13")
-    if near_limit and "new" in near_limit:
-        new = near_limit["new"]
-        refs = {k: v for k, v in near_limit.items() if k != "new"}
-        worse = [k for k, v in refs.items()
-                 if v["collisions"] > new["collisions"] or v["lateral_error_max_m"] > 1.5 * new["lateral_error_max_m"]
-                 or v["min_clearance_m"] < new["min_clearance_m"] - 0.2]
-        supported = len(worse) == len(refs)
-        statements.append(
-            f"N = 13: new planner worst lateral error {new['lateral_error_max_m']:.2f} m, min clearance "
-            f"{new['min_clearance_m']:.2f} m, {new['collisions']} collision(s); "
-            + "; ".join(f"{k}: {v['lateral_error_max_m']:.2f} m, {v['min_clearance_m']:.2f} m, {v['collisions']} collision(s)"
-                        for k, v in refs.items()))
-    linear = table.get("N=25")
-    if linear:
-        statements.append("N = 25 (0.3 g): " + "; ".join(
-            f"{k}: lateral error {v['lateral_error_max_m']:.2f} m, {v['collisions']} collision(s)" for k, v in linear.items()))
-    text = ("supported: at N = 13 the reference planners' trajectories are followed worse by the 8-DOF SUV than "
-            "the new planner's (more collisions, a lateral error over 1.5x, or 0.2 m less clearance)"
-            if supported else
-            "not supported: at N = 13 the 8-DOF SUV follows the reference planners' trajectories about as well as "
-            "the new planner's (criterion: more collisions, over 1.5x the lateral error, or 0.2 m less clearance)"
-            if supported is not None else "not checked")
-    return {"verdict": text, "supported": supported, "per_horizon": table, "statements": statements}
+    near = per.get("N=13", {})
+    if "new" in near and len(near) > 1:
+        refs = [k for k in near if k != "new"]
+        supported = all(near[k]["not_followed"] > near["new"]["not_followed"] for k in refs)
+    statements = [f"{hz}: " + "; ".join(f"{k}: {v['not_followed']}/{v['runs']} not followed"
+                                       + (f" ({' | '.join(v['reasons'])})" if v["reasons"] else "")
+                                       for k, v in table.items()) for hz, table in per.items()]
+    text = {True: "supported", False: "not supported", None: "not checked"}[supported]
+    return {"verdict": text, "supported": supported, "per_horizon": per, "statements": statements,
+            "criteria": "a run is not followed if it did not complete (collision, or stopped with no collision-free "
+                        f"plan), or the tracking controller was at a limit for >= {FOLLOW_CRITERIA['saturation_time_s']} s, "
+                        f"or the yaw-rate error reached {FOLLOW_CRITERIA['yaw_rate_error_max_radps']} rad/s; the claim is "
+                        "supported if at N = 13 each reference planner has more not-followed runs than the new planner"}

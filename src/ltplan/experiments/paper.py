@@ -79,6 +79,7 @@ class PaperResults:
     sine_steer_results: list = field(default_factory=list)      # SineSteerResult objects
     runs: list[PlannerRun] = field(default_factory=list)        # experiments 2 and 3
     baseline: dict = field(default_factory=dict)                # paper-style solve times, if run
+    closed_loop: list = field(default_factory=list)             # experiment 5 (ClosedLoopRun)
     scenario: Scenario | None = None
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0
@@ -93,8 +94,8 @@ Progress = Callable[[str], None]
 
 def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress: Progress = print,
               step_progress: Callable[[int, int, dict], None] | None = None,
-              baseline_steps: int = 0) -> PaperResults:
-    """Run experiments 1-4 into ``out_dir``.
+              baseline_steps: int = 0, closed_loop: bool = True) -> PaperResults:
+    """Run experiments 1-4 (and 5, the closed loop, unless ``closed_loop`` is false) into ``out_dir``.
 
     ``quick``: shorter runs (11 s scenario, one sine-steer amplitude) for tests. ``codegen``:
     compile the planners' NLPs to C (as a real-time planner would run). ``baseline_steps``: also
@@ -110,7 +111,10 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
 
         scenario = dataclasses.replace(scenario, duration_s=11.0)
     res.scenario = scenario
-    n_runs = 1 + len(EXPERIMENTS) * len(PLANNER_RUNS)
+    from .closed_loop import closed_loop_plan, run_closed_loop
+
+    cl_plan = closed_loop_plan(quick) if closed_loop else []
+    n_runs = 1 + len(EXPERIMENTS) * len(PLANNER_RUNS) + len(cl_plan)
     index = 0
     try:
         index += 1
@@ -144,6 +148,8 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
                          f"{sm['non_converged_steps']} non-converged, collision {'YES' if sm['collision'] else 'no'}")
                 if baseline_steps:
                     res.baseline[(model, horizon, cg)] = _time_baseline(vehicle, sc, out.log, baseline_steps)
+        run_closed_loop(scenario, out_dir, codegen, progress, cl_plan, res.closed_loop, step_progress,
+                        index_offset=index, n_total=n_runs)
     except KeyboardInterrupt:
         res.interrupted = True
     res.wall_time_s = time.perf_counter() - t_start

@@ -141,3 +141,27 @@ def plot_load_transfer(runs, path: Path, title: str, s_window: tuple[float, floa
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_planned_vs_driven(runs, scenario, path: Path, title: str) -> None:
+    """Experiment 5: per planner, the planned reference y_e and the 8-DOF vehicle's driven y_e
+    against s (both SUV variants), with the obstacles."""
+    labels = [lab for lab in ("particle", "kinematic", "new") if any(r.planner_label == lab for r in runs)]
+    fig, axes = plt.subplots(len(labels), 1, figsize=(11, 3.2 * len(labels)), sharex=True, squeeze=False)
+    for ax, lab in zip(axes[:, 0], labels):
+        for r, colour in zip([r for r in runs if r.planner_label == lab], ("tab:blue", "tab:red")):
+            s = r.log.column("plant_s")
+            ax.plot(s, r.log.column("ref_y_e"), "--", color=colour, lw=1.0, label=f"planned, SUV {r.cg_factor:g} h_cg")
+            ax.plot(s, r.log.column("plant_y_e"), "-", color=colour, lw=1.4,
+                    label=f"driven (8-DOF), {r.cg_factor:g} h_cg: {r.summary['outcome']}")
+        _obstacle_patches(ax, scenario, 0.0, [r.log for r in runs if r.planner_label == lab][:1])
+        ax.axhline(scenario.y_right_edge_m, color="k", lw=0.8)
+        ax.axhline(scenario.y_left_edge_m, color="k", lw=0.8)
+        ax.set_ylabel(f"{lab}: y_e [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
+    axes[-1, 0].set_xlabel("s [m]")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
