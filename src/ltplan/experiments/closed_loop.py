@@ -95,6 +95,8 @@ def not_followed(run: ClosedLoopRun) -> list[str]:
         reasons.append(run.summary.get("outcome", "incomplete"))
     if m["collision"]:
         reasons.append("footprint collision")
+    if not run.summary.get("within_road", True):
+        reasons.append(f"left the road (|y_e| up to {run.summary['max_abs_y_e_m']:.1f} m)")
     if m["saturation_time_s"] >= FOLLOW_CRITERIA["saturation_time_s"]:
         reasons.append(f"tracker saturated {m['saturation_time_s']:.2f} s")
     if m["yaw_rate_error_max_radps"] >= FOLLOW_CRITERIA["yaw_rate_error_max_radps"]:
@@ -128,6 +130,6 @@ def verdict(runs: list[ClosedLoopRun]) -> dict:
     text = {True: "supported", False: "not supported", None: "not checked"}[supported]
     return {"verdict": text, "supported": supported, "per_horizon": per, "statements": statements,
             "criteria": "a run is not followed if it did not complete (collision, or stopped with no collision-free "
-                        f"plan), or the tracking controller was at a limit for >= {FOLLOW_CRITERIA['saturation_time_s']} s, "
+                        f"plan), or the vehicle left the road, or the tracking controller was at a limit for >= {FOLLOW_CRITERIA['saturation_time_s']} s, "
                         f"or the yaw-rate error reached {FOLLOW_CRITERIA['yaw_rate_error_max_radps']} rad/s; the claim is "
                         "supported if at N = 13 each reference planner has more not-followed runs than the new planner"}
