@@ -1,8 +1,10 @@
 """Quick check of the planner benchmark's machinery (benchmarks/bench_planners.py).
 
-A 1.5 s run of the particle planner at N = 13 through the paper-style Opti baseline and ltplan's
-solver without code generation (nothing is compiled): the JSON has its fields and the fast variant
-computes the same solution as the baseline. No timing assertions.
+A 1.5 s run of the particle planner at N = 13 through the paper-style Opti baseline, ltplan's
+solver without code generation and the real-time iteration (its C linearisation and IPOPT solver
+come from the cache, or are compiled once, ~10 s): the JSON has its fields, the fast variant
+computes the same solution as the baseline, and the RTI's quality-loss fields are filled (on this
+straight start the RTI iterate is the optimum). No timing assertions.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ def bench():
 def result(bench, tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "planners.json"
     rc = bench.main(["--planners", "particle", "--horizons", "13", "--duration", "1.5",
-                     "--variants", "paper-style", "ltplan-nocodegen", "--out", str(out), "--quiet"])
+                     "--variants", "paper-style", "ltplan-nocodegen", "ltplan-rti", "--out", str(out), "--quiet"])
     assert rc == 0
     return json.loads(out.read_text(encoding="utf-8"))
 
@@ -49,10 +51,10 @@ def test_json_has_the_numbers_of_every_variant(result):
     assert len(result["runs"]) == 1
     run = result["runs"][0]
     assert (run["model"], run["horizon"], run["a_y_max_mps2"]) == ("particle", 13, None)
-    assert set(run["variants"]) == {"paper-style", "ltplan-nocodegen"}
-    for res in run["variants"].values():
+    assert set(run["variants"]) == {"paper-style", "ltplan-nocodegen", "ltplan-rti"}
+    for name, res in run["variants"].items():
         assert res["steps"] == 15
-        assert res["compiled"] is None
+        assert (res["compiled"] is not None) == (name == "ltplan-rti")
         for key in ("first", "mean", "median", "p95", "max", "mean_all"):
             assert math.isfinite(res["solve_time_ms"][key]) and res["solve_time_ms"][key] > 0
         assert 0.0 <= res["converged_share"] <= 1.0
@@ -60,7 +62,10 @@ def test_json_has_the_numbers_of_every_variant(result):
         per = res["per_step"]
         assert len(per["solve_time_s"]) == len(per["iterations"]) == len(per["cost"]) == 15
         assert np.shape(per["first_input"]) == (15, 3)
-        assert "nlp_functions_ms_per_step" in res["timing"]
+        assert len(per["s"]) == len(per["min_ellipse"]) == len(per["min_clearance_m"]) == 15
+        assert res["collided"] is False and res["min_clearance_m"] > 0
+        if name != "ltplan-rti":
+            assert "nlp_functions_ms_per_step" in res["timing"]
     # no ltplan (codegen) variant: no ratios against it, its targets are not evaluated
     assert run["ratios"] == {}
     assert all(t["met"] is None for t in result["targets"])
@@ -73,8 +78,76 @@ def test_fast_variant_gives_the_paper_style_solution(result):
     assert check["passed"], check
     assert result["same_solution_passed"]
     tol = result["same_solution_tolerances"]
-    assert check["max_cost_rel_diff"] <= tol["cost_rtol"] * 10
+    # the costs here are ~1e-5 (straight start), so the absolute tolerance is the one that applies
+    assert check["max_cost_tol_ratio"] <= 1.0
+    assert check["max_cost_rel_diff"] is not None
     assert max(check["max_first_input_dev_over_scale"]) <= tol["first_input_over_scale"]
+
+
+def test_rti_variant_and_its_quality_loss(result):
+    run = result["runs"][0]
+    rti = run["variants"]["ltplan-rti"]
+    assert rti["graph"] == "rti-gauss-newton-osqp" and rti["compiled_ipopt"] is not None
+    info = rti["rti"]
+    assert info["ipopt_steps"] >= 1 and info["ipopt_steps_at"][0] == 0  # the cold first step
+    assert info["rti_steps"] + info["ipopt_steps"] == 15
+    assert rti["per_step"]["iterations"][1:] == [1] * 14 and rti["per_step"]["status"][1] == "rti"
+    assert info["linearise_ms_median"] > 0 and info["qp_and_rest_ms_median"] > 0
+    assert rti["converged_share"] == pytest.approx(1 - info["qp_failures"] / 15)
+    # no same-solution check for the RTI, a quality-loss measurement instead
+    assert "ltplan-rti" not in run["same_solution"]
+    q = run["rti_quality"]["ltplan-rti"]
+    assert q["shadow"] == "separate" and q["identical_closed_loop"] is True
+    assert q["steps_compared"] == info["rti_steps"] - info["qp_failures"] and q["shadow_failures"] == 0
+    for key in ("cost_rel_excess", "cost_abs_excess", "violation_max", "first_input_diff_over_scale"):
+        assert set(q[key]) == {"median", "p95", "max", "min", "n"} and q[key]["n"] == q["steps_compared"]
+    assert set(q["violation_max_by_kind"]) == {"dynamics", "ineq", "ellipse", "bounds"}
+    assert len(q["first_input_diff_over_scale_max_per_input"]) == 3
+    assert "shadow" in q["method"]
+    # on the straight start the one SQP step from the shifted optimum is the optimum again
+    assert abs(q["cost_rel_excess"]["max"]) < 1e-6 and abs(q["cost_rel_excess"]["min"]) < 1e-6
+    assert q["violation_max"]["max"] < 1e-6 and q["first_input_diff_over_scale"]["max"] < 1e-6
+    cl = q["closed_loop"]
+    assert cl["against"] == "ltplan-nocodegen"  # the converged variant that was run
+    assert cl["max_abs_dy_e_over_s_m"] < 1e-6 and cl["collided"] == {"ltplan-rti": False, "ltplan-nocodegen": False}
+    assert set(cl["min_clearance_m"]) == {"ltplan-rti", "ltplan-nocodegen"}
+    assert "ltplan-rti vs converged IPOPT" in result["report"]
+    assert any(t["variant"] == "ltplan-rti" and t["met"] is None for t in result["targets"])
+
+
+def test_rti_probe_measures_constraint_violation(bench):
+    """The probe's violation of a deliberately broken iterate: a shooting defect and a bound."""
+    from ltplan.simulate import initial_planner_state
+    from ltplan.vehicle import load_vehicle
+
+    veh = load_vehicle("suv")
+    sc = bench.paper_scenario("particle", 13, 1.0)
+    planner = bench.make_planner("ltplan-rti", veh, sc.planner)
+    probe = planner.ocp
+    x = initial_planner_state(planner.model, sc)
+    bounds = sc.ego_bounds(veh.width_m)
+    planner.step(x, np.zeros(3), [o.at(0.0) for o in sc.obstacles], sc.road, sc.y_ref_m, sc.v_ref_mps, bounds)
+    t = probe.template
+    w = t.pack(planner._prev.states - np.eye(1, t.model.nx, t.model.ix("s")) * x[t.model.ix("s")],
+               planner._prev.inputs)
+    p = t.parameters(*[np.asarray(a) for a in (np.where(np.arange(t.model.nx) == t.model.ix("s"), 0.0, x),
+                                               np.zeros(3))],
+                     np.asarray(sc.road.kappa(planner._prev.states[:, t.model.ix("s")]), dtype=float),
+                     sc.y_ref_m, sc.v_ref_mps, planner.obstacle_parameters([o.at(0.0) for o in sc.obstacles],
+                                                                            x[t.model.ix("s")]))
+    _, g = probe._fg(w, p)
+    ok = probe.violation(w, np.asarray(g).ravel(), bounds)
+    assert ok["max"] < 1e-6
+    bad = w.copy()
+    iy = t.stage_width * 3 + t.model.ix("y_e")  # node 3's y_e: off by 0.1 (scaled), and beyond the lane
+    bad[iy] += 0.1
+    _, g_bad = probe._fg(bad, p)
+    v = probe.violation(bad, np.asarray(g_bad).ravel(), bounds)
+    assert v["dynamics"] == pytest.approx(0.1, rel=0.05)
+    lbx, ubx = t.variable_bounds(bounds)
+    bad[iy] = ubx[iy] + 0.2
+    _, g_bad = probe._fg(bad, p)
+    assert probe.violation(bad, np.asarray(g_bad).ravel(), bounds)["bounds"] == pytest.approx(0.2)
 
 
 def test_paper_style_ocp_solves_the_same_nlp_as_ltplan(bench):

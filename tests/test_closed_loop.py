@@ -74,3 +74,28 @@ def test_reference_table_and_state_mapping(suv):
     x8[0], x8[1], x8[9] = 20.0, 20.0 * np.tan(beta), 0.01  # velocity at beta to the body
     back = planner_state_from_plant(model, suv, x8, 20.0, 0.02)
     assert back[model.ix("psi_e")] == pytest.approx(0.01, abs=1e-9)
+
+
+def test_closed_loop_paper_scenario_new_planner_n25(suv, tmp_path):
+    """Closed-loop paper scenario at N = 25 (0.3 g) with the new planner: no collision, the
+    8-DOF SUV tracks the plan within centimetres, and the log has the open-loop columns plus the
+    plant's states and the controller's commands."""
+    from ltplan.closedloop import PLANT_UNITS
+    from ltplan.csvlog import read_csv
+    from ltplan.planner import Planner
+    from ltplan.runner import run_to_dir
+    from ltplan.scenario import load_scenario
+    from ltplan.simulate import log_units
+
+    sc = load_scenario("paper").with_planner(model="new", horizon=25, a_y_max_mps2=0.3 * 9.81)
+    planner = Planner(suv, sc.planner)
+    plant = EightDofPlant(suv, planner.model, sc.road)
+    out = run_to_dir(sc, suv, tmp_path, "cl", plots=False, planner=planner, plant=plant)
+    m = plant.metrics()
+    assert out.summary["outcome"] == "completed" and out.summary["non_converged_steps"] == 0
+    assert not m["collision"] and min(m["min_clearance_m"]) > 0.5
+    assert m["lateral_error_max_m"] < 0.05 and m["yaw_rate_error_max_radps"] < 0.05
+    assert m["saturation_time_s"] == 0.0
+    assert out.summary["final_s_m"] > 390
+    columns = set(read_csv(out.csv_path))
+    assert set(log_units(planner.model, 2)) | set(PLANT_UNITS) == columns

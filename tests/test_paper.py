@@ -67,6 +67,10 @@ def test_full_reproduction_findings(full_run):
     assert all(r["summary"]["non_converged_steps"] == 0 for r in summary["runs"])
     findings = {f["id"]: f for f in summary["findings"]}
     assert findings[1]["verdict"] == "reproduced", findings[1]["numbers"]
+    for run in summary["experiment5"]["runs"]:  # closed loop: the new planner's plans are followed
+        if run["label"] == "new":
+            assert run["outcome"] == "completed" and not run["metrics"]["collision"]
+            assert run["metrics"]["lateral_error_max_m"] < 0.1
     f3 = findings[3]["numbers"]
     for variant in ("new 0.95 h_cg", "new 1.05 h_cg"):
         assert f3[variant]["max_load_transfer_ratio"] >= 0.5

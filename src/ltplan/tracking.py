@@ -4,7 +4,7 @@ The lower level of the paper's Fig. 1 hierarchy. Every ``ts_s`` (default 0.05 s,
 as the planner) it solves a short-horizon optimal-control problem on the dynamic double-track
 model (eqs. 3-7, the new planner's model, which knows load transfer and tyre saturation) that
 tracks the planner's lateral position, course angle, yaw rate and speed, under the steering
-angle and rate limits and the power/braking limit. Its commands are the road-wheel angle and the
+angle and rate limits and the power/braking limit, with the planner's slip-angle penalty. Its commands are the road-wheel angle and the
 total longitudinal force, which the plant splits into wheel torques.
 
 The NLP is parametric (initial state, previously applied input, references and road curvature
@@ -33,13 +33,15 @@ class TrackingConfig:
     """Tracking-controller settings.
 
     ``ts_s``: controller sample time [s]; ``horizon``: nodes; ``q``: weights on the errors of
-    ``REFERENCE_NAMES``; ``r``: weights on the rates of (delta [rad], F_X / (m g)) per step.
+    ``REFERENCE_NAMES``; ``r``: weights on the rates of (delta [rad], F_X / (m g)) per step;
+    ``t``: weight of the slip-angle excess ``max(|alpha| - alpha0, 0)^2`` (as in J_alpha, eq. 9).
     """
 
     ts_s: float = 0.05
     horizon: int = 10
     q: tuple[float, float, float, float] = (10.0, 20.0, 5.0, 1.0)
     r: tuple[float, float] = (200.0, 1.0)
+    t: float = 1e4
     max_iter: int = 50
     max_cpu_time_s: float = 1.0
 
@@ -110,9 +112,10 @@ class TrackingMPC:
             lbg.append(-ca.inf)
             ubg.append(1.0)
             outs = dict(zip(mod.output_names, mod.outputs(x, u, p_kappa[k])))
-            g.append(outs["friction_use"])  # the tracker also respects the friction ellipse
-            lbg += [-ca.inf, -ca.inf]
-            ubg += [1.0, 1.0]
+            # slip beyond alpha0 is penalised as in the planner's J_alpha: steering a saturated
+            # axle further buys no force (a hard friction constraint could make a measured state
+            # that is already at the limit infeasible)
+            cost += cfg.t * ca.sumsqr(outs["slip_excess"])
             cost += r[0] * d_delta**2 + r[1] * ((u[1] - u_prev[1]) / (m * G)) ** 2
             chi = xn[ix["psi_e"]] + ca.atan2(xn[ix["v_y"]], xn[ix["v"]])
             err = ca.vertcat(xn[ix["y_e"]] - p_ref[0, k + 1], chi - p_ref[1, k + 1],
