@@ -12,6 +12,13 @@ propagating its own model, exactly the loop of :func:`ltplan.simulate.simulate`)
 ``ltplan-nocodegen``
     ``Planner(..., codegen=False)``: the same NLP as one inlined SX graph evaluated by CasADi's
     virtual machine, same warm start.
+``ltplan-rti``
+    ``Planner(..., codegen=True, rti=True)`` (:mod:`ltplan.rti`): real-time iteration, one
+    Gauss-Newton SQP step per planner step (the linearisation compiled to C, one convex QP solved
+    by OSQP), warm-started from the shifted previous iterate; a step without multipliers (the
+    first, or the one after a QP failure) is solved by the compiled IPOPT solver to convergence.
+    Its solve time is the linearisation plus the QP. It does not compute the same solution, so
+    instead of the same-solution check it gets a quality-loss measurement (below).
 ``paper-style``
     what the paper describes: the same model, cost and constraints written with CasADi's Opti
     stack (``opti.variable`` for X and U, MX expressions, one call of the MX stage function per
@@ -30,11 +37,24 @@ per-function timing statistics. It then
 - checks that each fast variant computes the *same solution* as ``paper-style``: at every step
   where both converged, the optimal cost (relative) and the first input (per input, relative to
   the input's scale) must agree within the stated tolerances;
+- measures what the real-time iteration loses against full convergence. In the RTI's closed
+  loop, every RTI step also solves the *same* NLP (same parameters, same guess, same shifted
+  multipliers) to convergence with the IPOPT ``PlannerOCP`` the RTI uses for cold steps: a
+  "shadow" solve whose result is recorded and never applied. By default the shadow solves run
+  in a repeat of the timed RTI closed loop (deterministic, checked to be bit-identical): in the
+  timed run their cache traffic slowed the RTI's median by 4-9 %. Per step it records the
+  relative excess of the RTI iterate's cost over the converged optimum (both evaluated with the
+  IPOPT NLP's objective ``nlp['f']``), the RTI iterate's constraint violation (``g`` against
+  ``lbg/ubg`` by kind: dynamics defects, other inequalities, collision ellipses, and the
+  variable bounds; all in the NLP's scaled units) and the first-input difference over the input
+  scales; and it compares the RTI closed loop with the IPOPT closed loop (``ltplan``): ``y_e``
+  over ``s``, the smallest ellipse value and rectangle clearance to the obstacles, collisions;
 - checks the issue's targets, and writes everything (machine, library versions, per-step
   numbers) as JSON.
 
-Run (from the repository root; about 1 min, plus about 1 min the first time to compile the 6
-solvers)::
+Run (from the repository root; about 2.5 min with the solvers cached, 1.7 min of it the
+paper-style baseline; the first time a few minutes more to compile the 6 IPOPT solvers and the
+6 RTI linearisations)::
 
     python benchmarks/bench_planners.py
 
@@ -65,13 +85,18 @@ except ImportError:  # pragma: no cover - depends on the environment
 import casadi as ca  # noqa: E402
 
 from ltplan.models import planner_name  # noqa: E402
-from ltplan.ocp import Plan, PlannerOCP  # noqa: E402
+from ltplan.baseline import PaperStyleOCP  # noqa: E402
 from ltplan.planner import Planner  # noqa: E402
 from ltplan.scenario import Scenario, load_scenario  # noqa: E402
 from ltplan.simulate import simulate  # noqa: E402
 from ltplan.vehicle import G, load_vehicle  # noqa: E402
 
-VARIANTS = ("ltplan", "ltplan-nocodegen", "paper-style")
+VARIANTS = ("ltplan", "ltplan-rti", "ltplan-nocodegen", "paper-style")
+#: Variants that do not solve the NLP to convergence: no same-solution check, a quality-loss
+#: measurement instead (:func:`rti_quality`).
+APPROXIMATE_VARIANTS = ("ltplan-rti",)
+#: The closed loop an approximate variant is compared with: the first of these that was run.
+CONVERGED_REFERENCES = ("ltplan", "ltplan-nocodegen", "paper-style")
 #: Not run by default: the paper-style problem with every stage's MX graph inlined into one
 #: expression (as if the expressions were written out in Opti) instead of one call per stage.
 EXTRA_VARIANTS = ("paper-style-inline",)
@@ -87,193 +112,36 @@ COST_RTOL = 1e-4
 COST_ATOL = 1e-6
 INPUT_TOL = 1e-4
 
+#: Floor of the cost in the RTI's relative cost excess ``(J_rti - J_opt) / max(|J_opt|, COST_FLOOR)``:
+#: the cost of a 5 cm lateral offset at one node (4 * 0.05^2). On a straight lane-keeping stretch
+#: the optimum costs ~1e-5, and there the difference is the QP's tolerance (1e-4), not a loss.
+COST_FLOOR = 0.01
+
 #: The paper's Table 1 (mean solve time per step [s]; i7-6700 3.4 GHz, CasADi + IPOPT from
 #: MATLAB, no code generation).
 PAPER_TABLE1_S = {("particle", 13): 0.092, ("particle", 25): 0.11, ("kinematic", 13): 0.11,
                   ("kinematic", 25): 0.13, ("double_track", 13): 0.11, ("double_track", 25): 0.16}
 
-#: The issue's targets for the ``ltplan`` variant: (model, N, quantity, op, limit).
+#: The issue's targets: (model, N, variant, quantity, op, limit).
 TARGETS = (
-    ("double_track", 25, "median_ms", "<=", 10.0),
-    ("double_track", 25, "p95_ms", "<=", 25.0),
-    ("double_track", 25, "converged_share", ">=", 1.0),
-    ("double_track", 25, "speedup_vs_paper_style_median", ">=", 15.0),
-    ("double_track", 25, "speedup_vs_paper_style_mean", ">=", 15.0),
-    ("particle", 13, "median_ms", "<=", 5.0),
-    ("particle", 25, "median_ms", "<=", 5.0),
-    ("kinematic", 13, "median_ms", "<=", 5.0),
-    ("kinematic", 25, "median_ms", "<=", 5.0),
+    ("double_track", 25, "ltplan", "median_ms", "<=", 10.0),
+    ("double_track", 25, "ltplan", "p95_ms", "<=", 25.0),
+    ("double_track", 25, "ltplan", "converged_share", ">=", 1.0),
+    ("double_track", 25, "ltplan", "speedup_vs_paper_style_median", ">=", 15.0),
+    ("double_track", 25, "ltplan", "speedup_vs_paper_style_mean", ">=", 15.0),
+    ("particle", 13, "ltplan", "median_ms", "<=", 5.0),
+    ("particle", 25, "ltplan", "median_ms", "<=", 5.0),
+    ("kinematic", 13, "ltplan", "median_ms", "<=", 5.0),
+    ("kinematic", 25, "ltplan", "median_ms", "<=", 5.0),
+    ("double_track", 25, "ltplan-rti", "median_ms", "<=", 2.0),
 )
 
 DISPLAY = {"particle": "particle", "kinematic": "kinematic", "double_track": "new (double_track)"}
 
 
 # ------------------------------------------------------------------------------------------------
-# the paper-style baseline: the same NLP through the Opti stack
+# recording solves (the paper-style baseline itself lives in ltplan.baseline)
 # ------------------------------------------------------------------------------------------------
-class PaperStyleOCP:
-    """The planner's NLP as the paper builds it: CasADi Opti, MX, IPOPT, no expand, no codegen.
-
-    A drop-in for :class:`ltplan.ocp.PlannerOCP` inside a :class:`ltplan.planner.Planner`: it has
-    the same ``solve(p, guess_states, guess_inputs, y_bounds, lam_x, lam_g) -> (Plan, raw)``
-    interface and takes and returns primal-dual values in ``PlannerOCP``'s layout, so the
-    planner's shift-and-warm-start logic is unchanged. ``template`` supplies the problem data
-    (scales, stage function, constraint bounds, variable-bound templates, parameter layout).
-
-    The Opti problem: decision variables ``X`` (nx x N+1) and ``U`` (nu x N), scaled as ltplan
-    scales them; parameter ``P`` (the same vector as ``PlannerOCP.parameters``); constraints, in
-    this order: the initial-state block, the N stage blocks (``template.stage_function(ca.MX)``
-    called on the Opti expressions, bounds ``template.lbg/ubg``), then the variable bounds as
-    ``opti.bounded`` constraints (their values are Opti parameters because the lane bounds on
-    ``y_e`` are given per solve). Variable bounds are general constraints here, as in an Opti
-    formulation of the paper's time; IPOPT treats ltplan's as simple bounds.
-    """
-
-    def __init__(self, template: PlannerOCP, inline: bool = False):
-        t = self.template = template
-        self.vehicle, self.config, self.model = t.vehicle, t.config, t.model
-        self.x_scale, self.u_scale, self.ix = t.x_scale, t.u_scale, t.ix
-        self.block_size, self.n_p, self.n_w = t.block_size, t.n_p, t.n_w
-        self.lbg, self.ubg = t.lbg, t.ubg
-        self.codegen, self.compiled = False, None
-        self.graph = "opti-mx-inline" if inline else "opti-mx-calls"
-        self.last_stats: dict = {}
-        cfg, mod = t.config, t.model
-        N, nx, nu = cfg.horizon, mod.nx, mod.nu
-        stage = t.stage_function(sym=ca.MX)[0]
-
-        opti = self.opti = ca.Opti()
-        X = self.X = opti.variable(nx, N + 1)
-        U = self.U = opti.variable(nu, N)
-        P = self.P = opti.parameter(t.n_p)
-        o = 0
-        p_x0 = P[o:o + nx]; o += nx  # noqa: E702
-        p_uprev = P[o:o + nu]; o += nu  # noqa: E702
-        p_kappa = P[o:o + N + 1]; o += N + 1  # noqa: E702
-        p_ref = P[o:o + 2]; o += 2  # noqa: E702
-        p_obs = P[o:]
-        dx, du = ca.DM(self.x_scale), ca.DM(self.u_scale)
-        opti.subject_to((X[:, 0] * dx - p_x0) / dx == 0)
-        cost = 0
-        b = self.block_size
-        for k in range(N):
-            u_before = p_uprev if k == 0 else du * U[:, k - 1]
-            args = [X[:, k], U[:, k], X[:, k + 1], u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs]
-            gk, rk = stage.call(args, True) if inline else stage(*args)  # stage residual: cost = sum(rk^2)
-            rows = slice(nx + k * b, nx + (k + 1) * b)
-            opti.subject_to(opti.bounded(self.lbg[rows], gk, self.ubg[rows]))
-            cost = cost + ca.sumsqr(rk)
-        opti.minimize(cost)
-
-        # variable bounds: the template's finite entries plus the lane bounds on y_e at every node
-        lbx, ubx = t._lbx_template, t._ubx_template
-        sw = nx + nu
-        self._y_rows = np.array([k * sw + mod.ix("y_e") for k in range(N + 1)])
-        has_lo, has_hi = np.isfinite(lbx), np.isfinite(ubx)
-        has_lo[self._y_rows] = has_hi[self._y_rows] = True
-        w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
-        self._i_both = np.flatnonzero(has_lo & has_hi)
-        self._i_lo = np.flatnonzero(has_lo & ~has_hi)
-        self._i_hi = np.flatnonzero(~has_lo & has_hi)
-        self._lb_both = opti.parameter(len(self._i_both))
-        self._ub_both = opti.parameter(len(self._i_both))
-        self._lb_lo = opti.parameter(len(self._i_lo))
-        self._ub_hi = opti.parameter(len(self._i_hi))
-        opti.subject_to(opti.bounded(self._lb_both, w[self._i_both.tolist()], self._ub_both))
-        if len(self._i_lo):
-            opti.subject_to(opti.bounded(self._lb_lo, w[self._i_lo.tolist()], ca.inf))
-        if len(self._i_hi):
-            opti.subject_to(opti.bounded(-ca.inf, w[self._i_hi.tolist()], self._ub_hi))
-        #: index in w of each bound row, in Opti's g order (after the template's constraints)
-        self._bound_w = np.concatenate([self._i_both, self._i_lo, self._i_hi])
-        self.n_g = len(self.lbg)
-        assert opti.ng == self.n_g + len(self._bound_w), (opti.ng, self.n_g, len(self._bound_w))
-
-        opti.solver("ipopt", {"expand": False, "print_time": False}, t.ipopt_options())
-        # construct the solver now (Opti does it lazily in the first solve), so that the first
-        # step's time is a solve, as for PlannerOCP whose solver is built in its constructor
-        for par, n in ((self.P, t.n_p), (self._lb_both, len(self._i_both)), (self._ub_both, len(self._i_both)),
-                       (self._lb_lo, len(self._i_lo)), (self._ub_hi, len(self._i_hi))):
-            opti.set_value(par, np.zeros(n))
-        adv = opti.advanced
-        adv.bake()
-        adv.solve_prepare()
-
-    # the planner calls these on its ``ocp``
-    def parameters(self, *args, **kwargs) -> np.ndarray:
-        return self.template.parameters(*args, **kwargs)
-
-    def shift_duals(self, lam_x: np.ndarray, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.template.shift_duals(lam_x, lam_g)
-
-    def pack(self, states, inputs):
-        return self.template.pack(states, inputs)
-
-    def unpack(self, w):
-        return self.template.unpack(w)
-
-    @property
-    def stage_width(self) -> int:
-        return self.template.stage_width
-
-    def solver_stats(self) -> dict:
-        return self.last_stats
-
-    def solve(self, p: np.ndarray, guess_states: np.ndarray, guess_inputs: np.ndarray,
-              y_bounds: tuple[float, float], lam_x: np.ndarray | None = None,
-              lam_g: np.ndarray | None = None) -> tuple[Plan, dict]:
-        """Solve once (same contract as :meth:`PlannerOCP.solve`)."""
-        t, opti = self.template, self.opti
-        N, nx, nu = self.config.horizon, self.model.nx, self.model.nu
-        lbx, ubx = t._lbx_template.copy(), t._ubx_template.copy()
-        iy = self.model.ix("y_e")
-        lbx[self._y_rows] = y_bounds[0] / self.x_scale[iy]
-        ubx[self._y_rows] = y_bounds[1] / self.x_scale[iy]
-        w0 = np.clip(t.pack(guess_states, guess_inputs), lbx, ubx)
-        sw = nx + nu
-        body = w0[: N * sw].reshape(N, sw)
-        opti.set_value(self.P, p)
-        opti.set_value(self._lb_both, lbx[self._i_both])
-        opti.set_value(self._ub_both, ubx[self._i_both])
-        if len(self._i_lo):
-            opti.set_value(self._lb_lo, lbx[self._i_lo])
-        if len(self._i_hi):
-            opti.set_value(self._ub_hi, ubx[self._i_hi])
-        opti.set_initial(self.X, np.column_stack([body[:, :nx].T, w0[N * sw:]]))
-        opti.set_initial(self.U, body[:, nx:].T)
-        lam0 = np.zeros(opti.ng)
-        if lam_x is not None and lam_g is not None:  # ltplan layout -> Opti's g rows
-            lam0[: self.n_g] = lam_g
-            lam0[self.n_g:] = lam_x[self._bound_w]
-        opti.set_initial(opti.lam_g, lam0)
-        t0 = time.perf_counter()
-        try:
-            opti.solve_limited()
-            error = None
-        except RuntimeError as exc:  # e.g. an evaluation error IPOPT could not recover from
-            error = str(exc).splitlines()[0][:200]
-        elapsed = time.perf_counter() - t0
-        stats = self.last_stats = dict(opti.stats())
-        if error is None:
-            xs = np.asarray(opti.value(self.X)).reshape(nx, N + 1)
-            us = np.asarray(opti.value(self.U)).reshape(nu, N)
-            w_opt = np.concatenate([np.concatenate([xs[:, k], us[:, k]]) for k in range(N)] + [xs[:, N]])
-            lam = np.asarray(opti.value(opti.lam_g)).ravel()
-            cost = float(opti.value(opti.f))
-        else:
-            w_opt, lam, cost = w0, np.zeros(opti.ng), math.nan
-        states, inputs = t.unpack(w_opt)
-        finite = bool(np.all(np.isfinite(w_opt)))
-        success = error is None and bool(stats.get("success", False)) and finite
-        plan = Plan(success=success, status=error or str(stats.get("return_status", "unknown")),
-                    iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed, cost=cost,
-                    states=states, inputs=inputs)
-        lam_x_out = np.zeros(self.n_w)
-        lam_x_out[self._bound_w] = lam[self.n_g:]
-        raw = {"w": w_opt, "lam_x": lam_x_out, "lam_g": lam[: self.n_g].copy()}
-        return plan, raw
-
-
 class RecordingOCP:
     """Wraps a planner's OCP and keeps, for the last solve, the plan and IPOPT's statistics."""
 
@@ -297,7 +165,100 @@ class RecordingOCP:
                   if (k.startswith("t_wall_") or k.startswith("n_call_")) and isinstance(v, (int, float))}
         self.last = {"success": bool(plan.success), "status": plan.status, "iterations": int(plan.iterations),
                      "solve_time_s": float(plan.solve_time_s), "cost": float(plan.cost),
-                     "first_input": np.asarray(plan.inputs[0], dtype=float).tolist(), "timing": timing}
+                     "first_input": np.asarray(plan.inputs[0], dtype=float).tolist(), "timing": timing,
+                     "quality": getattr(self._ocp, "last_quality", None)}
+        return plan, raw
+
+
+class RtiProbe:
+    """Wraps a :class:`ltplan.rti.RtiOCP` for the benchmark; a drop-in like the OCP itself.
+
+    - ``solver_stats()`` for :class:`RecordingOCP`: for an RTI step the time of the
+      linearisation inside the RTI's solve (``t_wall_rti_linearise``; the rest of the solve
+      time is the QP and its data handling), for a cold step IPOPT's statistics;
+    - with ``shadow=True``, after every RTI step (not timed as part of it), the *shadow* solve:
+      the same NLP (same ``p``, guess, bounds and multipliers) solved to convergence by the
+      template ``PlannerOCP`` (IPOPT), and the comparison of the RTI iterate with it
+      (``last_quality``, see :meth:`_compare`). The shadow's result is never applied.
+    """
+
+    def __init__(self, rti, shadow: bool = True):
+        self._ocp = rti
+        self.template = t = rti.template
+        self.shadow = shadow
+        self.last_stats: dict = {}
+        self.last_quality: dict | None = None
+        self._lin_times: list[float] = []
+        linearise = rti.linearise
+
+        def timed_linearise(*args):  # the first call of a solve is the one inside its timer
+            t0 = time.perf_counter()
+            out = linearise(*args)
+            self._lin_times.append(time.perf_counter() - t0)
+            return out
+
+        rti.linearise = timed_linearise
+        # the IPOPT NLP's own objective and constraints (``PlannerOCP.nlp``), to judge the RTI iterate
+        self._fg = ca.Function("nlp_fg", [t.nlp["x"], t.nlp["p"]], [t.nlp["f"], t.nlp["g"]])
+        N, nx, b, n_obs = t.config.horizon, t.model.nx, t.block_size, t.config.max_obstacles
+        kind = np.full(len(t.lbg), "ineq", dtype=object)
+        kind[np.asarray(t.lbg) == np.asarray(t.ubg)] = "dynamics"  # initial state and shooting defects
+        for k in range(N):  # the last n_obs rows of every stage block are the collision ellipses
+            kind[nx + (k + 1) * b - n_obs: nx + (k + 1) * b] = "ellipse"
+        self._row_kind = kind
+
+    def __getattr__(self, name):
+        return getattr(self._ocp, name)
+
+    def solver_stats(self) -> dict:
+        return self.last_stats
+
+    def violation(self, w: np.ndarray, g: np.ndarray, y_bounds) -> dict:
+        """Largest violation of each kind of constraint by ``w`` (scaled NLP units, >= 0)."""
+        t = self.template
+        g = np.asarray(g, dtype=float).ravel()
+        over = np.maximum(np.maximum(t.lbg - g, g - t.ubg), 0.0)
+        lbx, ubx = t.variable_bounds(y_bounds)
+        out = {k: float(over[self._row_kind == k].max(initial=0.0)) for k in ("dynamics", "ineq", "ellipse")}
+        out["bounds"] = float(np.maximum(np.maximum(lbx - w, w - ubx), 0.0).max(initial=0.0))
+        out["max"] = max(out.values())
+        i = int(np.argmax(over)) if over.size else 0
+        nx, b = t.model.nx, t.block_size
+        # where the worst constraint row is: stage k and row r of its block (r < nx: the shooting
+        # defect of state r; stage -1: the initial-state block)
+        out["worst_g_row"] = {"stage": -1 if i < nx else (i - nx) // b, "row": i if i < nx else (i - nx) % b,
+                              "kind": str(self._row_kind[i]) if over.size else None}
+        return out
+
+    def _compare(self, plan, raw, p, guess_states, guess_inputs, y_bounds, lam_x, lam_g) -> dict:
+        """The shadow solve and the RTI iterate against it."""
+        t = self.template
+        ref, ref_raw = t.solve(p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
+        w_rti, w_opt = np.asarray(raw["w"], dtype=float), np.asarray(ref_raw["w"], dtype=float)
+        f_rti, g_rti = self._fg(w_rti, p)
+        f_opt, g_opt = self._fg(w_opt, p)
+        f_rti, f_opt = float(f_rti), float(f_opt)
+        du0 = np.abs(np.asarray(plan.inputs[0], dtype=float) - np.asarray(ref.inputs[0], dtype=float)) / t.u_scale
+        return {"shadow_success": bool(ref.success), "shadow_status": ref.status,
+                "shadow_iterations": int(ref.iterations), "shadow_solve_time_s": float(ref.solve_time_s),
+                "cost_rti": f_rti, "cost_opt": f_opt,
+                "cost_rel_excess": (f_rti - f_opt) / max(abs(f_opt), COST_FLOOR),
+                "cost_rel_excess_unfloored": (f_rti - f_opt) / max(abs(f_opt), 1e-300),
+                "violation_rti": self.violation(w_rti, g_rti, y_bounds),
+                "violation_opt": self.violation(w_opt, g_opt, y_bounds),
+                "first_input_diff_over_scale": du0.tolist()}
+
+    def solve(self, p, guess_states, guess_inputs, y_bounds, lam_x=None, lam_g=None):
+        self._lin_times.clear()
+        self.last_quality = None
+        plan, raw = self._ocp.solve(p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
+        rti_step = not plan.status.startswith("rti cold start")
+        if rti_step:
+            self.last_stats = {"t_wall_rti_linearise": self._lin_times[0] if self._lin_times else math.nan}
+        else:  # solved by the template's IPOPT
+            self.last_stats = dict(self.template.solver.stats())
+        if self.shadow and rti_step and plan.success:
+            self.last_quality = self._compare(plan, raw, p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
         return plan, raw
 
 
@@ -311,7 +272,8 @@ def record_steps(planner: Planner, recorder: RecordingOCP) -> list[dict]:
         recorder.last = None
         result = step(*args, **kwargs)
         rec = recorder.last or {"success": False, "status": "no solve", "iterations": 0, "solve_time_s": 0.0,
-                                "cost": math.nan, "first_input": [math.nan] * planner.model.nu, "timing": {}}
+                                "cost": math.nan, "first_input": [math.nan] * planner.model.nu, "timing": {},
+                                "quality": None}
         if result.solved is not None and not result.solved.success:  # the planner may reject a solve
             rec["success"] = False
         rec["fallback"] = int(result.fallback)
@@ -335,9 +297,12 @@ def paper_scenario(model: str, horizon: int, duration_s: float, a_y_max_g: float
     return replace(sc, duration_s=duration_s)
 
 
-def make_planner(variant: str, vehicle, config) -> Planner:
+def make_planner(variant: str, vehicle, config, rti_shadow: bool = True) -> Planner:
     if variant == "ltplan":
         planner = Planner(vehicle, config, warm_start=True, codegen=True)
+    elif variant == "ltplan-rti":
+        planner = Planner(vehicle, config, warm_start=True, codegen=True, rti=True)
+        planner.ocp = RtiProbe(planner.ocp, shadow=rti_shadow)
     elif variant == "ltplan-nocodegen":
         planner = Planner(vehicle, config, warm_start=True, codegen=False)
     elif variant == "paper-style":
@@ -387,32 +352,88 @@ def _timing_breakdown(records: list[dict]) -> dict:
     return out
 
 
-def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = False) -> dict:
-    """Build ``variant``'s planner, run the scenario through it and return its numbers."""
+def _is_rti_step(rec: dict) -> bool:
+    return rec["status"] == "rti" or rec["status"].startswith("rti QP failed")
+
+
+def _rti_breakdown(records: list[dict]) -> dict:
+    """The RTI variant's steps: how many were RTI steps, QP failures and IPOPT (cold) solves, and
+    the RTI step's time split into the linearisation and the rest (QP and data handling) [ms]."""
+    rti = [r for r in records if _is_rti_step(r)]
+    lin = np.array([r["timing"].get("t_wall_rti_linearise", math.nan) for r in rti]) * 1e3
+    tot = np.array([r["solve_time_s"] for r in rti]) * 1e3
+    out = {"rti_steps": len(rti), "qp_failures": sum(1 for r in rti if not r["success"]),
+           "ipopt_steps": sum(1 for r in records if r["status"].startswith("rti cold start")),
+           "ipopt_steps_at": [k for k, r in enumerate(records) if r["status"].startswith("rti cold start")][:20]}
+    if len(rti):
+        out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean()),
+                    "linearise_ms_median": float(np.nanmedian(lin)), "linearise_ms_mean": float(np.nanmean(lin)),
+                    "qp_and_rest_ms_median": float(np.nanmedian(tot - lin)),
+                    "qp_and_rest_ms_mean": float(np.nanmean(tot - lin))})
+    return out
+
+
+def _closed_loop(log) -> dict:
+    """Per-step obstacle distances of a run: smallest ellipse value (1 = on the ellipse of the
+    vehicle-sized semi-axes with the lateral buffer) and rectangle clearance [m] over obstacles."""
+    n_obs = len(log.obstacle_names)
+    if not log.n_steps or not n_obs:
+        return {"min_ellipse": [], "min_clearance_m": []}
+    ell = np.array([[r[f"ellipse_{j}"] for j in range(n_obs)] for r in log.rows], dtype=float)
+    clr = np.array([[r[f"clearance_{j}"] for j in range(n_obs)] for r in log.rows], dtype=float)
+    return {"min_ellipse": ell.min(axis=1).tolist(), "min_clearance_m": clr.min(axis=1).tolist()}
+
+
+def _lib(compiled) -> dict | None:
+    return None if compiled is None else {
+        "path": str(compiled.path), "cached": bool(compiled.cached),
+        "compile_time_s": float(compiled.compile_time_s), "source_kb": int(compiled.source_kb)}
+
+
+def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, shadow: bool, label: str):
+    """Build ``variant``'s planner and run the scenario through it, recording every step."""
     t0 = time.perf_counter()
-    planner = make_planner(variant, vehicle, scenario.planner)
+    planner = make_planner(variant, vehicle, scenario.planner, shadow)
     build_s = time.perf_counter() - t0
-    compiled = getattr(planner.ocp, "compiled", None)
     recorder = RecordingOCP(planner.ocp)
     planner.ocp = recorder
     recs = record_steps(planner, recorder)
 
     def show(k, n, row):
         if progress and (k % 20 == 0 or k == n):
-            print(f"\r    {variant:<17} step {k:>3}/{n}", end="", file=sys.stderr, flush=True)
+            print(f"\r    {label:<17} step {k:>3}/{n}", end="", file=sys.stderr, flush=True)
 
     log = simulate(scenario, vehicle, planner=planner, progress=show)
     if progress:
         print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
+    return planner, recorder, recs, log, build_s
+
+
+#: How ``ltplan-rti``'s quality loss is measured: ``separate`` (default): the timed run without
+#: shadow solves, then the same closed loop again with them (deterministic; checked to give
+#: bit-identical inputs), so that the shadow's IPOPT solves cannot disturb the RTI's timing
+#: (they slowed its median by 4-9 % through the caches); ``same``: shadow solves in the timed run;
+#: ``off``: no quality measurement.
+RTI_SHADOW_MODES = ("separate", "same", "off")
+
+
+def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = False,
+                rti_shadow: str = "separate") -> dict:
+    """Build ``variant``'s planner, run the scenario through it and return its numbers."""
+    if rti_shadow not in RTI_SHADOW_MODES:
+        raise ValueError(f"rti_shadow must be one of {RTI_SHADOW_MODES}, not {rti_shadow!r}")
+    planner, recorder, recs, log, build_s = _run_closed_loop(variant, scenario, vehicle, progress,
+                                                             rti_shadow == "same", variant)
+    compiled = getattr(recorder._ocp, "compiled", None)
+    is_rti = isinstance(recorder._ocp, RtiProbe)
     st = np.array([r["solve_time_s"] for r in recs])
     conv = np.array([bool(r["success"]) for r in recs])
     iters = np.array([r["iterations"] for r in recs], dtype=float)
+    cl = _closed_loop(log)
     out = {
         "variant": variant, "build_time_s": build_s, "u_scale": np.asarray(recorder.u_scale).tolist(),
-        "graph": getattr(recorder._ocp, "graph", None),
-        "compiled": None if compiled is None else {
-            "path": str(compiled.path), "cached": bool(compiled.cached),
-            "compile_time_s": float(compiled.compile_time_s), "source_kb": int(compiled.source_kb)},
+        "graph": "rti-gauss-newton-osqp" if is_rti else getattr(recorder._ocp, "graph", None),
+        "compiled": _lib(compiled),
         "steps": len(recs), "wall_time_s": log.wall_time_s, "interrupted": log.interrupted,
         "solve_time_ms": _stats_ms(st),
         "iterations_mean": float(iters.mean()) if len(iters) else None,
@@ -421,16 +442,37 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
         "fallback_steps": int(sum(1 for r in recs if r["fallback"])),
         "collided": bool(log.collided) if log.n_steps else None,
         "outcome": getattr(log, "outcome", None),
-        "timing": _timing_breakdown(recs) if recs else None,
+        "min_ellipse": min(cl["min_ellipse"], default=None),
+        "min_clearance_m": min(cl["min_clearance_m"], default=None),
+        "timing": _timing_breakdown(recs) if recs and not is_rti else None,
         "statuses": sorted({r["status"] for r in recs}),
         "per_step": {
             "solve_time_s": st.tolist(), "iterations": iters.astype(int).tolist(), "converged": conv.astype(int).tolist(),
             "cost": [None if not math.isfinite(r["cost"]) else r["cost"] for r in recs],
             "first_input": [r["first_input"] for r in recs],
             "y_e": log.column("y_e").tolist() if log.n_steps else [],
+            "s": log.column("s").tolist() if log.n_steps else [],
+            "min_ellipse": cl["min_ellipse"], "min_clearance_m": cl["min_clearance_m"],
             "status": [r["status"] for r in recs],
         },
     }
+    if is_rti:
+        out["compiled_ipopt"] = _lib(recorder._ocp.template.compiled)
+        out["rti"] = _rti_breakdown(recs)
+        out["rti_shadow"] = rti_shadow
+        quality = [r.get("quality") for r in recs]
+        if rti_shadow == "separate":  # the same closed loop again, with the shadow solves
+            _, _, qrecs, qlog, _ = _run_closed_loop(variant, scenario, vehicle, progress, True, variant + " shadow")
+            ua = np.array([r["first_input"] for r in recs], dtype=float)
+            ub = np.array([r["first_input"] for r in qrecs], dtype=float)
+            same_shape = ua.shape == ub.shape
+            out["quality_run"] = {
+                "identical_closed_loop": bool(same_shape and np.array_equal(ua, ub, equal_nan=True)
+                                              and np.array_equal(log.column("y_e"), qlog.column("y_e"))),
+                "max_first_input_diff": float(np.nanmax(np.abs(ua - ub))) if same_shape and ua.size else None,
+                "wall_time_s": qlog.wall_time_s}
+            quality = [r.get("quality") for r in qrecs]
+        out["per_step"]["quality"] = quality
     if recs:
         out["timing_per_step"] = [r["timing"] for r in recs]
     return out
@@ -452,6 +494,17 @@ def same_solution(fast: dict, base: dict, u_scale: np.ndarray) -> dict:
     bad = [k for k, e, d in zip(both, cost_excess, u_dev) if e > 1.0 or np.any(d > INPUT_TOL)]
     y_dev = np.abs(np.subtract(pf["y_e"][:n], pb["y_e"][:n]))
     passed = bool(n > 0 and n == fast["steps"] == base["steps"] and not bad and not conv_mismatch and both)
+    first = None
+    if bad:  # what happened at the first failing step (after it the closed loops may differ)
+        k = bad[0]
+        i = both.index(k)
+        uf, ub = np.asarray(pf["first_input"][k], dtype=float), np.asarray(pb["first_input"][k], dtype=float)
+        tie = bool(cost_excess[i] <= 1.0)
+        mirror = bool(abs(uf[0] + ub[0]) / u_scale[0] <= INPUT_TOL and abs(uf[0]) / u_scale[0] > INPUT_TOL
+                      and np.all(np.abs(uf[1:] - ub[1:]) / u_scale[1:] <= INPUT_TOL))
+        first = {"step": k, "cost_rel_diff": cost_rel[i], "first_input_dev_over_scale": u_dev[i].tolist(),
+                 "cost_within_tolerance": tie, "lateral_input_mirrored": mirror,
+                 "closed_loop_y_e_diff_m_before": float(y_dev[:k + 1].max()) if k < len(y_dev) else None}
     return {
         "against": base["variant"], "steps_compared": len(both), "steps": n,
         "converged_mismatch_steps": conv_mismatch,
@@ -459,19 +512,97 @@ def same_solution(fast: dict, base: dict, u_scale: np.ndarray) -> dict:
         "max_cost_tol_ratio": float(max(cost_excess)) if cost_excess else None,
         "max_first_input_dev_over_scale": u_dev.max(axis=0).tolist() if len(u_dev) else None,
         "max_closed_loop_y_e_diff_m": float(y_dev.max()) if len(y_dev) else None,
-        "failing_steps": bad[:20], "n_failing_steps": len(bad),
+        "failing_steps": bad[:20], "n_failing_steps": len(bad), "first_failure": first,
         "tolerances": {"cost_rtol": COST_RTOL, "cost_atol": COST_ATOL, "first_input_over_scale": INPUT_TOL},
         "passed": passed,
     }
 
 
+def _summary(values) -> dict | None:
+    a = np.asarray([v for v in values if v is not None], dtype=float)
+    a = a[np.isfinite(a)]
+    if not a.size:
+        return None
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(a.max()),
+            "min": float(a.min()), "n": int(a.size)}
+
+
+RTI_QUALITY_METHOD = (
+    "shadow solves in the RTI's closed loop (by default a repeat of the timed run, checked to be bit-identical): "
+    "at every applied RTI step the same NLP (same p, guess, bounds, shifted multipliers) is solved to "
+    "convergence by the IPOPT PlannerOCP the RTI uses for cold steps, and not applied. "
+    f"cost_rel_excess = (f(w_rti) - f(w_opt)) / max(|f(w_opt)|, {COST_FLOOR:g}) with f = the IPOPT NLP's objective "
+    "(negative: the iterate is cheaper than the optimum because it violates constraints); violation = "
+    "max(lbg - g, g - ubg, 0) at w_rti (scaled NLP units; dynamics = initial-state and shooting defects, "
+    "ellipse = collision rows, ineq = the other inequality rows) and max(lbx - w, w - ubx, 0) for the variable "
+    "bounds; first_input_diff_over_scale = max_i |u0_rti,i - u0_opt,i| / u_scale_i. Closed loop: the RTI run "
+    "against the converged (IPOPT) run of the same scenario; dy_e over s compares y_e at equal s (linear "
+    "interpolation of the RTI run at the reference's s).")
+
+
+def compare_closed_loops(a: dict, b: dict) -> dict:
+    """Closed-loop outcome of variant result ``a`` against ``b`` (``y_e`` over ``s``, obstacles)."""
+    pa, pb = a["per_step"], b["per_step"]
+    sa, ya = np.asarray(pa["s"], dtype=float), np.asarray(pa["y_e"], dtype=float)
+    sb, yb = np.asarray(pb["s"], dtype=float), np.asarray(pb["y_e"], dtype=float)
+    out = {"against": b["variant"]}
+    if sa.size and sb.size:
+        lo, hi = max(sa.min(), sb.min()), min(sa.max(), sb.max())
+        m = (sb >= lo) & (sb <= hi)
+        order = np.argsort(sa)
+        dy_s = np.abs(np.interp(sb[m], sa[order], ya[order]) - yb[m])
+        n = min(sa.size, sb.size)
+        out.update({"max_abs_dy_e_over_s_m": float(dy_s.max()) if dy_s.size else None,
+                    "max_abs_dy_e_same_step_m": float(np.abs(ya[:n] - yb[:n]).max()),
+                    "max_abs_ds_same_step_m": float(np.abs(sa[:n] - sb[:n]).max())})
+    for key in ("min_ellipse", "min_clearance_m", "collided", "outcome", "fallback_steps"):
+        out[key] = {a["variant"]: a.get(key), b["variant"]: b.get(key)}
+    return out
+
+
+def rti_quality(rti: dict, references: list[dict]) -> dict:
+    """The RTI run's loss of solution quality (see RTI_QUALITY_METHOD); the closed loop is compared
+    with the first of ``references`` (converged variants), and also with the others."""
+    q = rti["per_step"].get("quality") or []
+    shadowed = [x for x in q if x is not None]
+    good = [x for x in shadowed if x["shadow_success"]]
+    kinds = ("dynamics", "ineq", "ellipse", "bounds")
+    info = rti.get("rti", {})
+    out = {"method": RTI_QUALITY_METHOD, "shadow": rti.get("rti_shadow", "off"),
+           "identical_closed_loop": (rti.get("quality_run") or {}).get("identical_closed_loop"),
+           "rti_steps": info.get("rti_steps"), "qp_failures": info.get("qp_failures"),
+           "ipopt_steps": info.get("ipopt_steps"), "steps_compared": len(good),
+           "shadow_failures": len(shadowed) - len(good),
+           "cost_rel_excess": _summary([x["cost_rel_excess"] for x in good]),
+           "cost_floor": COST_FLOOR, "steps_cost_above_floor": sum(1 for x in good if abs(x["cost_opt"]) >= COST_FLOOR),
+           "cost_rel_excess_above_floor": _summary([x["cost_rel_excess"] for x in good
+                                                    if abs(x["cost_opt"]) >= COST_FLOOR]),
+           "cost_abs_excess": _summary([x["cost_rti"] - x["cost_opt"] for x in good]),
+           "violation_max": _summary([x["violation_rti"]["max"] for x in good]),
+           "violation_max_by_kind": {k: max((x["violation_rti"][k] for x in good), default=None) for k in kinds},
+           "violation_opt_max": max((x["violation_opt"]["max"] for x in good), default=None),
+           "first_input_diff_over_scale": _summary([max(x["first_input_diff_over_scale"]) for x in good]),
+           "first_input_diff_over_scale_max_per_input": (
+               np.max([x["first_input_diff_over_scale"] for x in good], axis=0).tolist() if good else None),
+           "shadow_iterations_mean": float(np.mean([x["shadow_iterations"] for x in good])) if good else None,
+           "shadow_solve_ms_median": float(np.median([x["shadow_solve_time_s"] for x in good]) * 1e3) if good else None}
+    steps = [k for k, x in enumerate(q) if x is not None and x["shadow_success"]]
+    if good:  # the step with the largest violation, and the steps with a violation above 1e-2
+        i = int(np.argmax([x["violation_rti"]["max"] for x in good]))
+        out["worst_violation"] = {"step": steps[i], **good[i]["violation_rti"]}
+        out["steps_violation_above_1e-2"] = [k for k, x in zip(steps, good) if x["violation_rti"]["max"] > 1e-2]
+    out["closed_loop"] = compare_closed_loops(rti, references[0]) if references else None
+    out["closed_loop_others"] = {r["variant"]: compare_closed_loops(rti, r) for r in references[1:]}
+    return out
+
+
 def evaluate_targets(runs: list[dict]) -> list[dict]:
     out = []
-    for model, N, qty, op, limit in TARGETS:
+    for model, N, variant, qty, op, limit in TARGETS:
         run = next((r for r in runs if r["model"] == model and r["horizon"] == N), None)
         value = None
-        if run and REFERENCE in run["variants"]:
-            v = run["variants"][REFERENCE]
+        if run and variant in run["variants"]:
+            v = run["variants"][variant]
             if qty == "median_ms":
                 value = v["solve_time_ms"]["median"]
             elif qty == "p95_ms":
@@ -479,15 +610,15 @@ def evaluate_targets(runs: list[dict]) -> list[dict]:
             elif qty == "converged_share":
                 value = v["converged_share"]
             elif qty.startswith("speedup_vs_paper_style"):
-                value = run["ratios"].get(f"{BASELINE}/{REFERENCE}", {}).get(qty.rsplit("_", 1)[1])
+                value = run["ratios"].get(f"{BASELINE}/{variant}", {}).get(qty.rsplit("_", 1)[1])
         met = None if value is None else (value <= limit if op == "<=" else value >= limit)
-        out.append({"planner": model, "horizon": N, "quantity": qty, "op": op, "limit": limit,
-                    "value": value, "met": met})
+        out.append({"planner": model, "horizon": N, "variant": variant, "quantity": qty, "op": op,
+                    "limit": limit, "value": value, "met": met})
     return out
 
 
 def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, duration_s: float = 20.0,
-                  a_y_max_g="paper", progress: bool = False, echo=print) -> dict:
+                  a_y_max_g="paper", progress: bool = False, echo=print, rti_shadow: str = "separate") -> dict:
     """Run every (planner, N) through every variant; returns the result document (see JSON)."""
     vehicle = load_vehicle("suv")
     result = {"benchmark": "ltplan planners (Experiment 4)",
@@ -496,11 +627,12 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
               "machine": machine_description(), "versions": library_versions(),
               "settings": {"scenario": "paper", "vehicle": vehicle.name, "duration_s": duration_s,
                            "a_y_max_g": a_y_max_g, "planners": list(planners), "horizons": list(horizons),
-                           "variants": list(variants),
+                           "variants": list(variants), "rti_shadow": rti_shadow,
                            "statistics": "median/p95/max/mean over steps 2..n (warm-started); "
                                          "'first' is step 1 (cold); 'mean_all' includes it",
                            "solve_time": "wall time of the solver call (ltplan: nlpsol call; "
-                                         "paper-style: opti.solve_limited())"},
+                                         "paper-style: opti.solve_limited(); ltplan-rti: linearisation + QP, "
+                                         "or the IPOPT solve of a cold step)"},
               "same_solution_tolerances": {"cost_rtol": COST_RTOL, "cost_atol": COST_ATOL,
                                            "first_input_over_scale": INPUT_TOL},
               "paper_table1_mean_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1_S.items()},
@@ -512,11 +644,11 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
             sc.check_start(vehicle.length_m, vehicle.width_m, sc.planner.y_buffer_m)
             run = {"planner": name, "model": model, "horizon": N, "a_y_max_mps2": sc.planner.a_y_max_mps2,
                    "steps": int(round(sc.duration_s / sc.planner.ts_s)), "variants": {}, "ratios": {},
-                   "same_solution": {}}
+                   "same_solution": {}, "rti_quality": {}}
             echo(f"  {DISPLAY[model]}, N = {N}" + (f", |a_y| <= {sc.planner.a_y_max_mps2 / G:.2g} g"
                                                    if sc.planner.a_y_max_mps2 else ""), flush=True)
             for variant in variants:
-                res = run_variant(variant, sc, vehicle, progress)
+                res = run_variant(variant, sc, vehicle, progress, rti_shadow)
                 run["variants"][variant] = res
                 t = res["solve_time_ms"]
                 echo(f"    {variant:<17} median {t['median']:8.2f} ms  ({res['wall_time_s']:.1f} s run, "
@@ -532,14 +664,18 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
             base = run["variants"].get(BASELINE)
             if base is not None:
                 for variant, res in run["variants"].items():
-                    if variant != BASELINE:
+                    if variant != BASELINE and variant not in APPROXIMATE_VARIANTS:
                         run["same_solution"][variant] = same_solution(res, base, u_scale)
+            converged = [run["variants"][v] for v in CONVERGED_REFERENCES if v in run["variants"]]
+            for variant, res in run["variants"].items():
+                if variant in APPROXIMATE_VARIANTS:
+                    run["rti_quality"][variant] = rti_quality(res, converged)
             result["runs"].append(run)
     result["targets"] = evaluate_targets(result["runs"])
     evaluated = [t["met"] for t in result["targets"] if t["met"] is not None]
     result["all_targets_met"] = bool(evaluated) and all(evaluated)
     checks = [s["passed"] for r in result["runs"] for s in r["same_solution"].values()]
-    result["same_solution_passed"] = bool(checks) and all(checks)
+    result["same_solution_passed"] = all(checks) if checks else None  # None: paper-style not run
     result["machine"]["load_average_end"] = _loadavg()
     return result
 
@@ -649,11 +785,14 @@ def format_report(result: dict) -> str:
                          f"{_f(None if conv is None else 100 * conv, '{:.1f}'):>7}"
                          f"{_f(ratio and ratio['median'], '{:.1f}x'):>14}{_f(ratio and ratio['mean'], '{:.1f}x'):>15}")
         for name, res in run["variants"].items():
-            c = res.get("compiled")
-            if c:
-                state = "cached" if c["cached"] else f"compiled in {c['compile_time_s']:.1f} s"
-                lines.append(f"  {name}: C solver {Path(c['path']).name} ({c['source_kb']} kB source), {state}; "
-                             f"build {res['build_time_s']:.1f} s")
+            for key, what in (("compiled", "C solver"), ("compiled_ipopt", "C solver of its IPOPT steps")):
+                c = res.get(key)
+                if key == "compiled" and res.get("rti"):
+                    what = "C linearisation"
+                if c:
+                    state = "cached" if c["cached"] else f"compiled in {c['compile_time_s']:.1f} s"
+                    lines.append(f"  {name}: {what} {Path(c['path']).name} ({c['source_kb']} kB source), {state}"
+                                 + ("" if key != "compiled" else f"; build {res['build_time_s']:.1f} s"))
         for name, res in run["variants"].items():
             tb = res.get("timing")
             if tb:
@@ -667,6 +806,13 @@ def format_report(result: dict) -> str:
                     lines.append("  " + " " * len(name) + "  fit over steps: " + "; ".join(
                         f"{k.replace('nlp_functions', 'functions').replace('rest', 'IPOPT/overhead')} "
                         f"{v['fixed_ms']:.2f} + {v['per_iteration_ms']:.2f}/iter" for k, v in fit.items()))
+            ri = res.get("rti")
+            if ri:
+                lines.append(f"  {name}: {ri['rti_steps']} RTI steps (median {_f(ri.get('rti_step_ms_median'))} ms = "
+                             f"linearisation {_f(ri.get('linearise_ms_median'))} + QP/rest "
+                             f"{_f(ri.get('qp_and_rest_ms_median'))}), {ri['qp_failures']} QP failures, "
+                             f"{ri['ipopt_steps']} IPOPT steps (no multipliers: cold start, or after a QP failure; "
+                             f"steps {ri['ipopt_steps_at'][:8]})")
         for name, s in run["same_solution"].items():
             du = s["max_first_input_dev_over_scale"]
             lines.append(f"  same solution {name} vs {s['against']}: {'PASS' if s['passed'] else 'FAIL'} "
@@ -675,35 +821,103 @@ def format_report(result: dict) -> str:
                          f"max closed-loop |dy_e| {_f(s['max_closed_loop_y_e_diff_m'], '{:.1e}')} m"
                          + (f"; converged differs at steps {s['converged_mismatch_steps'][:10]}"
                             if s["converged_mismatch_steps"] else "") + ")")
+            ff = s.get("first_failure")
+            if ff:
+                what = ("the same cost (a tie between two optima"
+                        + (", lateral input mirrored: steering the other way" if ff["lateral_input_mirrored"]
+                           else "") + "), the closed loops differ after it" if ff["cost_within_tolerance"]
+                        else "a different cost")
+                lines.append(f"    first of {s['n_failing_steps']} failing steps: {ff['step']}, {what}; cost rel diff "
+                             f"{ff['cost_rel_diff']:.1e}, |du0|/scale {max(ff['first_input_dev_over_scale']):.1e}, "
+                             f"closed-loop |dy_e| up to it {_f(ff['closed_loop_y_e_diff_m_before'], '{:.1e}')} m")
+        for name, qd in run.get("rti_quality", {}).items():
+            lines += _format_rti_quality(name, qd)
         lines.append("")
     tol = result["same_solution_tolerances"]
     lines.append(f"same-solution tolerances: |dJ| <= {tol['cost_rtol']:g} |J| + {tol['cost_atol']:g}, "
                  f"|du0_i| <= {tol['first_input_over_scale']:g} u_scale_i, at every step where both converged; "
-                 f"overall: {'PASS' if result['same_solution_passed'] else 'FAIL'}")
-    lines.append("targets (variant 'ltplan'):")
+                 "overall: " + {True: "PASS", False: "FAIL", None: "not checked (needs paper-style)"}[
+                     result["same_solution_passed"]])
+    lines.append("targets:")
     for t in result["targets"]:
         state = "not run" if t["met"] is None else ("met" if t["met"] else "MISSED")
-        lines.append(f"  {DISPLAY[t['planner']]:<19} N = {t['horizon']:<3} {t['quantity']:<32} {t['op']} "
-                     f"{t['limit']:<6g} value {_f(t['value'], '{:.3g}'):<8} {state}")
+        lines.append(f"  {DISPLAY[t['planner']]:<19} N = {t['horizon']:<3} {t['variant']:<11} {t['quantity']:<30} "
+                     f"{t['op']} {t['limit']:<6g} value {_f(t['value'], '{:.3g}'):<8} {state}")
     return "\n".join(lines)
+
+
+def _mpm(d, fmt="{:.1e}"):
+    return "-" if d is None else f"{fmt.format(d['median'])} / {fmt.format(d['p95'])} / {fmt.format(d['max'])}"
+
+
+def _format_rti_quality(name: str, q: dict) -> list[str]:
+    def e(v):
+        return _f(v, "{:.1e}")
+
+    def m(v):
+        return _f(v, "{:.3f}")
+
+    if q["shadow"] == "off":
+        lines = [f"  {name} quality loss: not measured (--rti-shadow off)"]
+    else:
+        k, ce = q["violation_max_by_kind"], q["cost_rel_excess"] or {}
+        run = ("in the timed run" if q["shadow"] == "same" else "in a repeat of the closed loop, "
+               + ("identical" if q["identical_closed_loop"] else "NOT IDENTICAL"))
+        lines = [f"  {name} vs converged IPOPT (shadow solves at {q['steps_compared']}/{q['rti_steps']} RTI "
+                 f"steps {run}; {q['shadow_failures']} shadow failures), median / p95 / max:",
+                 f"    relative cost excess {_mpm(q['cost_rel_excess'])} (min {e(ce.get('min'))}; cost floor "
+                 f"{q['cost_floor']:g}; at the {q['steps_cost_above_floor']} steps with J_opt >= floor: "
+                 f"{_mpm(q['cost_rel_excess_above_floor'])})",
+                 f"    |du0|/u_scale {_mpm(q['first_input_diff_over_scale'])}",
+                 f"    constraint violation {_mpm(q['violation_max'])} (max by kind: dynamics {e(k['dynamics'])}, "
+                 f"ineq {e(k['ineq'])}, ellipse {e(k['ellipse'])}, bounds {e(k['bounds'])}; "
+                 f"converged: {e(q['violation_opt_max'])})"]
+        wv = q.get("worst_violation")
+        if wv:
+            big = q["steps_violation_above_1e-2"]
+            lines.append(f"    worst at step {wv['step']} ({wv['worst_g_row']['kind']} row {wv['worst_g_row']['row']} of "
+                         f"stage {wv['worst_g_row']['stage']}); {len(big)} steps above 1e-2: {big[:12]}")
+    c = q.get("closed_loop")
+    if c and "max_abs_dy_e_over_s_m" in c:
+        a, b = name, c["against"]
+
+        def yn(v):
+            return "yes" if v else "no"
+
+        lines.append(f"    closed loop vs {b}: max |dy_e| over s {m(c['max_abs_dy_e_over_s_m'])} m (same step "
+                     f"{m(c['max_abs_dy_e_same_step_m'])} m, |ds| {m(c['max_abs_ds_same_step_m'])} m); min ellipse "
+                     f"{m(c['min_ellipse'][a])} vs {m(c['min_ellipse'][b])}; min clearance "
+                     f"{m(c['min_clearance_m'][a])} vs {m(c['min_clearance_m'][b])} m; collision "
+                     f"{yn(c['collided'][a])} vs {yn(c['collided'][b])}; fallback steps "
+                     f"{c['fallback_steps'][a]} vs {c['fallback_steps'][b]}")
+        others = q.get("closed_loop_others") or {}
+        if others:
+            lines.append("    max |dy_e| over s vs " + ", ".join(
+                f"{v}: {m(o.get('max_abs_dy_e_over_s_m'))} m" for v, o in others.items()))
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description="Per-step solve time of ltplan's planners against a paper-style CasADi Opti baseline "
-                    "(spec Experiment 4), with a same-solution check; prints a table and writes JSON.")
+                    "(spec Experiment 4), with a same-solution check and the real-time iteration's quality loss; prints a "
+                    "table and writes JSON.")
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=("particle", "kinematic", "new", "double_track"),
                     help="planners to run (default: all three)")
     ap.add_argument("--horizons", nargs="+", type=int, default=[13, 25], help="horizons N (default: 13 25)")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time per run [s] (default 20: 200 steps)")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS + EXTRA_VARIANTS,
-                    help="solver variants (default: ltplan ltplan-nocodegen paper-style; the same-solution "
-                         "check needs paper-style; paper-style-inline: paper-style with the stages' MX graphs "
-                         "inlined instead of called)")
+                    help="solver variants (default: ltplan ltplan-rti ltplan-nocodegen paper-style; the "
+                         "same-solution check needs paper-style, the RTI closed-loop comparison a converged "
+                         "variant; paper-style-inline: paper-style with the stages' MX graphs inlined "
+                         "instead of called)")
     ap.add_argument("--a-y-max-g", default="paper",
                     help="lateral-acceleration limit [g]: 'paper' (0.3 g at N = 25, none otherwise; default), "
                          "'none', or a number")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON output (default {DEFAULT_OUT})")
+    ap.add_argument("--rti-shadow", choices=RTI_SHADOW_MODES, default="separate",
+                    help="ltplan-rti quality loss: shadow IPOPT solves in a repeat of the timed closed loop "
+                         "(separate, default), in the timed run itself (same), or none (off)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
     a_y = args.a_y_max_g
@@ -713,7 +927,8 @@ def main(argv: list[str] | None = None) -> int:
     variants = [v for v in EXTRA_VARIANTS + VARIANTS[::-1] if v in args.variants]
     echo = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     result = run_benchmark(args.planners, tuple(args.horizons), variants, args.duration, a_y,
-                           progress=not args.quiet and sys.stderr.isatty(), echo=echo)
+                           progress=not args.quiet and sys.stderr.isatty(), echo=echo,
+                           rti_shadow=args.rti_shadow)
     report = format_report(result)
     print(report)
     result["report"] = report

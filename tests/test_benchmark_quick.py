@@ -81,6 +81,7 @@ def test_fast_variant_gives_the_paper_style_solution(result):
     # the costs here are ~1e-5 (straight start), so the absolute tolerance is the one that applies
     assert check["max_cost_tol_ratio"] <= 1.0
     assert check["max_cost_rel_diff"] is not None
+    assert check["first_failure"] is None
     assert max(check["max_first_input_dev_over_scale"]) <= tol["first_input_over_scale"]
 
 
@@ -111,6 +112,8 @@ def test_rti_variant_and_its_quality_loss(result):
     assert cl["against"] == "ltplan-nocodegen"  # the converged variant that was run
     assert cl["max_abs_dy_e_over_s_m"] < 1e-6 and cl["collided"] == {"ltplan-rti": False, "ltplan-nocodegen": False}
     assert set(cl["min_clearance_m"]) == {"ltplan-rti", "ltplan-nocodegen"}
+    assert set(q["closed_loop_others"]) == {"paper-style"}
+    assert q["worst_violation"]["step"] >= 1 and set(q["worst_violation"]["worst_g_row"]) == {"stage", "row", "kind"}
     assert "ltplan-rti vs converged IPOPT" in result["report"]
     assert any(t["variant"] == "ltplan-rti" and t["met"] is None for t in result["targets"])
 

@@ -621,9 +621,10 @@ def _add_paper_parser(subparsers) -> None:
     p.add_argument("--no-codegen", action="store_true",
                    help="do not compile the planner NLPs to C (no compile wait; slower solves in the timing table)")
     p.add_argument("--no-closed-loop", action="store_true", help="skip experiment 5 (closed loop)")
-    p.add_argument("--baseline-steps", type=int, default=40, metavar="K",
+    p.add_argument("--baseline-steps", type=int, default=110, metavar="K",
                    help="time the paper-style baseline (Opti, MX, no expand, no codegen) on the first K steps "
-                        "of each run for the timing table; 0 to skip")
+                        "(through the evasive manoeuvre) of one run per planner and horizon, for the timing "
+                        "table; 0 to skip")
     p.set_defaults(handler=cmd_paper)
 
 

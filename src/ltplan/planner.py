@@ -212,7 +212,8 @@ class Planner:
             t = out[1:, it]
             s_o = s_ego + o[f["s0"]] + o[f["v_t"]] * t + 0.5 * o[f["a_t"]] * t**2
             y_o = o[f["y0"]] + o[f["v_n"]] * t + 0.5 * o[f["a_n"]] * t**2
-            ell = ((out[1:, iy] - y_o) / o[f["dw"]]) ** 2 + ((out[1:, is_] - s_o) / o[f["dl"]]) ** 2
+            dl = o[f["dl"]] + self.config.ts_s * out[1:, mod.ix("zeta")]  # the NLP's stretched ellipse (F12)
+            ell = ((out[1:, iy] - y_o) / o[f["dw"]]) ** 2 + ((out[1:, is_] - s_o) / dl) ** 2
             inside = ell < 1.05
             if not inside.any():
                 continue

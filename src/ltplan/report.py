@@ -211,8 +211,9 @@ def build_blocks(res: PaperResults, findings: list[dict], timing: list[dict], fi
     b.append(Block("table", headers=headers, rows=rows))
     if has_base:
         b.append(Block("p", "Paper-style: the same model, cost and constraints through CasADi's Opti stack with MX "
-                            "expressions, no expand, no code generation, warm-started, on this machine "
-                            "(timed on the first steps of each run)."))
+                            "expressions, no expand, no code generation, warm-started, on this machine, timed "
+                            "on the first steps of one run per planner and horizon (through the evasive "
+                            "manoeuvre); ltplan's times are over whole runs."))
     if closed is not None:
         b.extend(_closed_loop_blocks(res, closed, figures))
     b.append(Block("h2", "Parameters used"))

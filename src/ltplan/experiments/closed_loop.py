@@ -15,8 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from ..closedloop import EightDofPlant
 from ..scenario import Scenario
 from ..vehicle import G, load_vehicle

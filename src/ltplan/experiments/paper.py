@@ -146,8 +146,11 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
                 sm = out.summary
                 progress(f"      {sm['steps']} steps, median solve {sm['solve_time_ms']['median']:.1f} ms, "
                          f"{sm['non_converged_steps']} non-converged, collision {'YES' if sm['collision'] else 'no'}")
-                if baseline_steps:
-                    res.baseline[(model, horizon, cg)] = _time_baseline(vehicle, sc, out.log, baseline_steps)
+                if baseline_steps and cg != 1.05:  # one run per planner and horizon
+                    progress(f"      timing the paper-style baseline on the first {baseline_steps} steps ...")
+                    base = _time_baseline(vehicle, sc, out.log, baseline_steps)
+                    res.baseline[(model, horizon, cg)] = base
+                    progress(f"      paper-style: median {base['median_ms']:.1f} ms, mean {base['mean_ms']:.1f} ms")
         run_closed_loop(scenario, out_dir, codegen, progress, cl_plan, res.closed_loop, step_progress,
                         index_offset=index, n_total=n_runs)
     except KeyboardInterrupt:
