@@ -271,6 +271,13 @@ def _finding_notes(findings: list[dict]) -> list[Block]:
                                     + (", but its peak yaw rate is lower" if not n.get("more_yaw_rate") else "")
                                     + f"; the two paths differ by up to {n.get('max_path_difference_m', 0):.2f} m, "
                                       "so 'for the same path' holds only approximately."))
+        if f["id"] == 5 and f["verdict"] == "not reproduced":
+            notes.append(Block("p", f"Finding 5: the new planner's mean solve time is {n['ratio']:.1f}x the slower "
+                                    f"reference planner's ({n['mean_solve_ms_new']:.1f} against "
+                                    f"{n['mean_solve_ms_slowest_reference']:.1f} ms; paper {n['paper_ratio']:.1f}x): "
+                                    "its model (8 states, four tyres with load transfer, inside RK4) makes every "
+                                    "function evaluation dearer, which the paper's MATLAB overhead hid. In absolute "
+                                    "terms it is a few milliseconds, far inside the 0.1 s sample time."))
     return notes
 
 
