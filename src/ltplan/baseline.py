@@ -55,12 +55,7 @@ class PaperStyleOCP:
         X = self.X = opti.variable(nx, N + 1)
         U = self.U = opti.variable(nu, N)
         P = self.P = opti.parameter(t.n_p)
-        o = 0
-        p_x0 = P[o:o + nx]; o += nx  # noqa: E702
-        p_uprev = P[o:o + nu]; o += nu  # noqa: E702
-        p_kappa = P[o:o + N + 1]; o += N + 1  # noqa: E702
-        p_ref = P[o:o + 2]; o += 2  # noqa: E702
-        p_obs = P[o:]
+        p_x0, p_uprev, p_kappa, p_ref, p_obs = t.split_parameters(P)
         dx, du = ca.DM(self.x_scale), ca.DM(self.u_scale)
         opti.subject_to((X[:, 0] * dx - p_x0) / dx == 0)
         cost = 0

@@ -284,6 +284,13 @@ class PlannerOCP:
         self.solver = self._make_solver()
         self._lbx_template, self._ubx_template = self._variable_bounds()
 
+    def split_parameters(self, p):
+        """The parameter vector's parts (symbolic or numeric): initial state, previous input,
+        curvature at the N+1 nodes, references [y_ref, v_ref], obstacle slots (see parameters)."""
+        nx, nu, N = self.model.nx, self.model.nu, self.config.horizon
+        cuts = np.cumsum([0, nx, nu, N + 1, 2])
+        return tuple(p[a:b] for a, b in zip(cuts[:-1], cuts[1:])) + (p[int(cuts[-1]):],)
+
     def assemble(self, sym) -> dict:
         """The NLP ``{x, p, f, g}`` from the stage function, in ``sym`` (``ca.SX`` inlines
         every stage; ``ca.MX`` keeps one call per stage, which keeps generated code small)."""
@@ -294,12 +301,7 @@ class PlannerOCP:
         sw = nx + nu
         xs = [w[k * sw: k * sw + nx] for k in range(N)] + [w[N * sw:]]
         us = [w[k * sw + nx: (k + 1) * sw] for k in range(N)]
-        o = 0
-        p_x0 = p[o:o + nx]; o += nx  # noqa: E702
-        p_uprev = p[o:o + nu]; o += nu  # noqa: E702
-        p_kappa = p[o:o + N + 1]; o += N + 1  # noqa: E702
-        p_ref = p[o:o + 2]; o += 2  # noqa: E702
-        p_obs = p[o:]
+        p_x0, p_uprev, p_kappa, p_ref, p_obs = self.split_parameters(p)
         du = ca.DM(self.u_scale)
         g = [(xs[0] * ca.DM(self.x_scale) - p_x0) / ca.DM(self.x_scale)]
         res = []
