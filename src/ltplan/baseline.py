@@ -187,6 +187,8 @@ def time_paper_style(vehicle, scenario, n_steps: int) -> dict:
     planner.ocp = PaperStyleOCP(planner.ocp)
     short = dataclasses.replace(scenario, duration_s=n_steps * scenario.planner.ts_s)
     log = simulate(short, vehicle, planner=planner)
+    if log.interrupted:  # simulate keeps Ctrl-C / SIGTERM as a flag; pass it on
+        raise KeyboardInterrupt
     times = log.column("solve_time")[1:] * 1e3 if log.n_steps > 1 else log.column("solve_time") * 1e3
     return {"steps": int(times.size), "mean_ms": float(times.mean()), "median_ms": float(np.median(times)),
             "p95_ms": float(np.percentile(times, 95)), "max_ms": float(times.max()),

@@ -18,15 +18,13 @@ Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the resu
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
-import signal
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from .interrupts import InterruptLatch
 from .obstacles import Obstacle, ellipse_semi_axes
 from .ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
 from .road import Road
@@ -53,58 +51,6 @@ EMERGENCY_MAX_HEADING_RAD = 0.3
 V_MIN_NLP_MPS = 0.5
 #: A measured speed this little below V_MIN_NLP_MPS (integration round-off) is raised to it.
 V_MIN_TOLERANCE_MPS = 1e-3
-
-
-class InterruptLatch:
-    """Notes every Ctrl-C (SIGINT) or SIGTERM while it is active (``hit``), so that none is lost.
-
-    CasADi can swallow the :class:`KeyboardInterrupt` a Python signal handler raises: inside
-    IPOPT's callbacks (IPOPT then stops with ``NonIpopt_Exception_Thrown`` and the solve returns
-    as if it had merely failed), and in its argument conversion (an overload that "fails" is
-    silently tried with the next). The latch wraps the Python-level handlers (Ctrl-C's default
-    one, and the CLI's SIGTERM handler) so that the caller can re-raise the interrupt at a safe
-    point (:meth:`check`). With ``defer=True`` the first signal is only noted (the caller checks
-    at its next safe point, e.g. the end of a simulation step) and a second one goes to the
-    wrapped handler at once. The latch does nothing outside the main thread or for handlers that
-    are not Python callables (SIG_DFL, SIG_IGN).
-    """
-
-    SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM") if hasattr(signal, name))
-
-    def __init__(self, defer: bool = False) -> None:
-        self.defer = defer
-        self.hit = False
-        self._previous: dict[int, object] = {}
-
-    def __enter__(self) -> "InterruptLatch":
-        if threading.current_thread() is not threading.main_thread():
-            return self
-        for sig in self.SIGNALS:
-            previous = signal.getsignal(sig)
-            if not callable(previous):
-                continue
-
-            def handler(signum, frame, previous=previous):
-                first = not self.hit
-                self.hit = True
-                if not (first and self.defer):
-                    previous(signum, frame)
-
-            with contextlib.suppress(ValueError, OSError):
-                signal.signal(sig, handler)
-                self._previous[sig] = previous
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, previous in self._previous.items():
-            with contextlib.suppress(ValueError, OSError):
-                signal.signal(sig, previous)
-        self._previous.clear()
-
-    def check(self) -> None:
-        """Raise :class:`KeyboardInterrupt` if a signal was noted."""
-        if self.hit:
-            raise KeyboardInterrupt
 
 
 @dataclass

@@ -26,7 +26,8 @@ import numpy as np
 from .models.base import VehicleModel
 from .obstacles import Obstacle, ellipse_semi_axes, footprint, rectangle_clearance
 from .ocp import Plan
-from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, V_MIN_NLP_MPS, InterruptLatch, Planner
+from .interrupts import InterruptLatch
+from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, V_MIN_NLP_MPS, Planner
 from .scenario import Scenario
 from .vehicle import VehicleParams
 

@@ -51,7 +51,7 @@ def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, 
 
 def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: Callable[[str], None],
                     plan: list, runs: list, step_progress=None, index_offset: int = 0,
-                    n_total: int | None = None) -> list[ClosedLoopRun]:
+                    n_total: int | None = None, check: Callable[[], None] = lambda: None) -> list[ClosedLoopRun]:
     """The closed-loop runs of ``plan`` (:func:`closed_loop_plan`), appended to ``runs`` as each
     finishes (so an interrupted experiment keeps the finished runs); CSVs written as they go."""
     from ..planner import Planner
@@ -59,6 +59,7 @@ def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: 
 
     n_total = n_total or len(plan)
     for index, (exp, horizon, ay, label, model, cg) in enumerate(plan, index_offset + 1):
+        check()  # a noted Ctrl-C / SIGTERM ends the experiment here
         vehicle = load_vehicle("suv", cg)
         sc = scenario.with_planner(model=model, horizon=horizon, a_y_max_mps2=None if ay is None else ay * G)
         progress(f"[{index}/{n_total}] exp5 closed loop: {label} planner, N = {horizon}, SUV {cg:g} h_cg, "
@@ -66,6 +67,7 @@ def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: 
         t0 = time.perf_counter()
         planner = Planner(vehicle, sc.planner, codegen=codegen)
         plant = EightDofPlant(vehicle, planner.model, sc.road)
+        check()
         csv_label = f"exp5_{model}_N{horizon}_{vehicle.name}_closed_loop".replace("@", "_")
         out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
                          planner=planner, plant=plant)

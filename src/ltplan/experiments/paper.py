@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..interrupts import InterruptLatch
 from ..scenario import Scenario, load_scenario
 from ..simulate import SimLog
 from ..vehicle import G, VehicleParams, load_vehicle
@@ -116,12 +117,17 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     cl_plan = closed_loop_plan(quick) if closed_loop else []
     n_runs = 1 + len(EXPERIMENTS) * len(PLANNER_RUNS) + len(cl_plan)
     index = 0
+    # signals during CasADi calls outside a simulation (NLP builds, compiles) would be lost:
+    # the latch notes them and the loop re-raises at the next run boundary
+    latch = InterruptLatch(defer=True)
     try:
+        latch.__enter__()
         index += 1
         progress(f"[{index}/{n_runs}] experiment 1: sine steer, planner model vs 8-DOF model (Fig. 4)")
         _experiment1(res, load_vehicle("suv"), quick, progress)
         for exp, horizon, ay_g in EXPERIMENTS:
             for label, model, cg in PLANNER_RUNS:
+                latch.check()
                 index += 1
                 vehicle = load_vehicle("suv", cg)
                 sc = scenario.with_planner(model=model, horizon=horizon,
@@ -132,6 +138,7 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
 
                 t0 = time.perf_counter()
                 planner = Planner(vehicle, sc.planner, codegen=codegen)
+                latch.check()
                 compiled = planner.ocp.compiled
                 if compiled is not None and not compiled.cached:
                     res.compile_time_s += compiled.compile_time_s
@@ -147,14 +154,18 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
                 progress(f"      {sm['steps']} steps, median solve {sm['solve_time_ms']['median']:.1f} ms, "
                          f"{sm['non_converged_steps']} non-converged, collision {'YES' if sm['collision'] else 'no'}")
                 if baseline_steps and cg != 1.05:  # one run per planner and horizon
+                    latch.check()
                     progress(f"      timing the paper-style baseline on the first {baseline_steps} steps ...")
                     base = _time_baseline(vehicle, sc, out.log, baseline_steps)
                     res.baseline[(model, horizon, cg)] = base
                     progress(f"      paper-style: median {base['median_ms']:.1f} ms, mean {base['mean_ms']:.1f} ms")
         run_closed_loop(scenario, out_dir, codegen, progress, cl_plan, res.closed_loop, step_progress,
-                        index_offset=index, n_total=n_runs)
+                        index_offset=index, n_total=n_runs, check=latch.check)
+        latch.check()
     except KeyboardInterrupt:
         res.interrupted = True
+    finally:
+        latch.__exit__(None, None, None)
     res.wall_time_s = time.perf_counter() - t_start
     return res
 
