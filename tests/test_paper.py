@@ -83,3 +83,33 @@ def test_full_reproduction_findings(full_run):
 def test_full_reproduction_inside_tyres_saturate(full_run):
     _, _, summary = full_run
     assert {f["id"]: f for f in summary["findings"]}[3]["verdict"] == "reproduced"
+
+
+def test_sigterm_keeps_finished_runs_and_writes_the_report(tmp_path):
+    """SIGTERM (like Ctrl-C) during `ltplan paper`: exit 130, the finished runs' CSVs on disk,
+    and a report of what was finished."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out = tmp_path / "paper"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1] / "src"))
+    proc = subprocess.Popen([sys.executable, "-m", "ltplan.cli", "paper", "--quick", "--no-codegen",
+                             "--baseline-steps", "0", "--no-closed-loop", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "exp2_particle_N25_suv_summary.json").exists():
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and str(out) in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    finished = [r["csv"] for r in summary["runs"]]
+    assert "exp2_particle_N25_suv.csv" in finished and len(finished) < 8
+    assert all((out / csv).exists() for csv in finished)
+    assert "INTERRUPTED" in (out / "report.md").read_text()
