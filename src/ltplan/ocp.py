@@ -80,7 +80,7 @@ class PlannerConfig:
     rk4_substeps: int = 1
     v_min_power_mps: float = 5.0
     max_iter: int = 200
-    tol: float = 1e-6
+    tol: float = 1e-5  # IPOPT KKT tolerance (scaled); closed-loop cost within 1e-6 of tol = 1e-6
     max_cpu_time_s: float = 5.0
 
     def __post_init__(self) -> None:
@@ -319,6 +319,8 @@ class PlannerOCP:
             "print_level": 0, "sb": "yes", "max_iter": cfg.max_iter, "tol": cfg.tol,
             "acceptable_tol": 1e-4, "acceptable_iter": 5, "max_cpu_time": cfg.max_cpu_time_s,
             "mu_strategy": "adaptive", "nlp_scaling_method": "gradient-based",
+            # the variables are scaled already: MUMPS' own scaling passes only cost time here
+            "mumps_permuting_scaling": 0, "mumps_scaling": 0,
             # warm start from the shifted primal-dual solution (ignored without multipliers)
             "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
             "warm_start_mult_bound_push": 1e-6, "warm_start_slack_bound_push": 1e-6,
