@@ -100,6 +100,14 @@ class PlannerConfig:
 OBSTACLE_FIELDS = ("active", "s0", "y0", "v_t", "v_n", "a_t", "a_n", "dl", "dw")
 
 
+def _inlined(fn: ca.Function, single: bool):
+    """Call ``fn`` with its expression graph inlined into the caller's (MX) graph."""
+    def call(*args):
+        out = fn.call(list(args), True, False)
+        return out[0] if single else out
+    return call
+
+
 @dataclass
 class Plan:
     """Result of one planner solve (SI units, absolute s)."""
@@ -184,16 +192,13 @@ class PlannerOCP:
         ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
         obs = sym.sym("obs", nf * max(n_obs, 1))
         xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
-        dynamics, outputs = mod.dynamics, mod.outputs
         if sym is ca.MX:  # the model itself as MX expressions, inlined (no SX function calls)
             opts = {"tyre": cfg.tyre} if cfg.model == "double_track" else {}
             mx_model = build_model(cfg.model, veh, sym=ca.MX, **opts)
-
-            def dynamics(x, u, k):
-                return mx_model.dynamics.call([x, u, k], True, False)[0]
-
-            def outputs(x, u, k):
-                return mx_model.outputs.call([x, u, k], True, False)
+            dynamics = _inlined(mx_model.dynamics, single=True)
+            outputs = _inlined(mx_model.outputs, single=False)
+        else:
+            dynamics, outputs = mod.dynamics, mod.outputs
 
         wq = np.array(cfg.weights.q)
         wr = self._input_weights(cfg.weights.r)
