@@ -127,9 +127,11 @@ def amplitude_for_peak(vehicle: VehicleParams, target_g: float, frequency_hz: fl
     gain = speed_mps**2 / (vehicle.wheelbase_m + k_us * speed_mps**2)  # a_y per rad, steady state
     target = target_g * G
 
+    model = build_model("double_track", vehicle, tyre="exact")
+    step = model.stepper(0.01, "rk4", substeps=2)
+
     def peak(a):
-        r = _planner_only(vehicle, a, frequency_hz, speed_mps)
-        return r - target
+        return _planner_peak(model, step, a, frequency_hz, speed_mps) - target
 
     a0 = target / gain
     a1 = 1.2 * a0
@@ -143,9 +145,8 @@ def amplitude_for_peak(vehicle: VehicleParams, target_g: float, frequency_hz: fl
     return float(a1)
 
 
-def _planner_only(vehicle, amplitude, frequency_hz, speed_mps, dt_s=0.01) -> float:
-    model = build_model("double_track", vehicle, tyre="exact")
-    step = model.stepper(dt_s, "rk4", substeps=2)
+def _planner_peak(model, step, amplitude, frequency_hz, speed_mps, dt_s=0.01) -> float:
+    """Peak |lateral acceleration| [m/s^2] of the planner ``model`` over one sine period."""
     t = np.arange(int(round((1 / frequency_hz) / dt_s)) + 1) * dt_s
     delta = steering_history(t, amplitude, frequency_hz, 1.0)
     x = np.array([speed_mps, 0, 0, 0, 0, 0, 0, speed_mps], dtype=float)
