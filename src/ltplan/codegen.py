@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 import subprocess
 import tempfile
 import time
@@ -41,10 +40,6 @@ def cache_dir() -> Path:
     path = Path(root) / "solvers"
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def compiler_available() -> bool:
-    return shutil.which(os.environ.get("CC", "gcc")) is not None
 
 
 def compile_solver(solver: ca.Function, name: str) -> CompiledLibrary:

@@ -46,10 +46,6 @@ class InputError(ValueError):
         parts.append(self.reason)
         return ": ".join(parts)
 
-    def with_source(self, source: str) -> "InputError":
-        """Return a copy that names ``source`` (used when the loader knows the file name)."""
-        return InputError(source, self.field, self.reason, self.value)
-
 
 def _fmt(value: object) -> str:
     if isinstance(value, str):

@@ -82,12 +82,9 @@ class Table:
         self._used.add(key)
         if key not in self.data:
             if default is _REQUIRED:
-                self._raise_missing(key, "missing required field")
+                raise self.error(key, "missing required field")
             return default
         return self.data[key]
-
-    def _raise_missing(self, key: str, reason: str) -> None:
-        raise self.error(key, reason)
 
     def expect(self, keys: tuple[str, ...]) -> "Table":
         """Declare the keys this table may hold and reject any other at once.
@@ -193,7 +190,7 @@ class Table:
         self._used.add(key)
         if key not in self.data:
             if required:
-                self._raise_missing(key, "missing required table")
+                raise self.error(key, "missing required table")
             return None
         sub = Table(self.data[key], self.source, self.field(key))
         return sub.expect(keys) if keys is not None else sub
