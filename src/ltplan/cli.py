@@ -6,7 +6,7 @@ Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
     ltplan vehicles suv [--cg-factor F]   every parameter of one vehicle (preset or .toml file)
     ltplan validate [options]             Experiment 1 (paper Fig. 4): planner model vs 8-DOF model
     ltplan run SCENARIO [options]         one scenario through a planner, receding horizon
-    ltplan paper [options]                reproduce the paper's experiments 1-4 with a report
+    ltplan paper [options]                the paper's experiments 1-4 and the closed loop (5), with a report
 
 Conventions every subcommand follows:
 
@@ -601,7 +601,7 @@ def _progress_printer(indent: str) -> Callable[[int, int, dict], None]:
 
 def _add_paper_parser(subparsers) -> None:
     p = _make_subparser(
-        subparsers, "paper", help="reproduce all of the paper's results (experiments 1-4) with a report",
+        subparsers, "paper", help="reproduce the paper's results (experiments 1-4) and the closed loop (5), with a report",
         description=(
             "Reproduce the results of Ahmed & Shim on built-in defaults: experiment 1 (sine steer,\n"
             "Fig. 4), experiments 2 and 3 (the paper scenario at N = 25 with |a_y| <= 0.3 g and at\n"
@@ -635,7 +635,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if not 0 <= args.baseline_steps <= 1000:
         raise InputError("", "--baseline-steps", "must be from 0 to 1000", args.baseline_steps)
     out = make_out_dir(args.out)
-    print(f"Reproducing Ahmed & Shim (experiments 1-4){' in QUICK mode' if args.quick else ''}; outputs in {out}/")
+    print(f"Reproducing Ahmed & Shim (experiments 1-4, and 5: the closed loop){' in QUICK mode' if args.quick else ''}; outputs in {out}/")
     res = run_paper(out, quick=args.quick, codegen=not args.no_codegen, progress=lambda m: print(m, flush=True),
                     step_progress=_progress_printer("      "), baseline_steps=args.baseline_steps,
                     closed_loop=not args.no_closed_loop)
