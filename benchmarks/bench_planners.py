@@ -86,6 +86,7 @@ import casadi as ca  # noqa: E402
 
 from ltplan.models import planner_name  # noqa: E402
 from ltplan.baseline import PaperStyleOCP  # noqa: E402
+from ltplan.experiments.paper import PAPER_TABLE1  # noqa: E402
 from ltplan.planner import Planner  # noqa: E402
 from ltplan.scenario import Scenario, load_scenario  # noqa: E402
 from ltplan.simulate import simulate  # noqa: E402
@@ -119,8 +120,7 @@ COST_FLOOR = 0.01
 
 #: The paper's Table 1 (mean solve time per step [s]; i7-6700 3.4 GHz, CasADi + IPOPT from
 #: MATLAB, no code generation).
-PAPER_TABLE1_S = {("particle", 13): 0.092, ("particle", 25): 0.11, ("kinematic", 13): 0.11,
-                  ("kinematic", 25): 0.13, ("double_track", 13): 0.11, ("double_track", 25): 0.16}
+PAPER_TABLE1_S = PAPER_TABLE1
 
 #: The issue's targets: (model, N, variant, quantity, op, limit).
 TARGETS = (

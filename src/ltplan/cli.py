@@ -227,11 +227,7 @@ DT_S = 0.005
 
 NRMSE_DEFINITION = ("NRMSE = RMS(planner - 8dof) / RMS(8dof), over the whole run (the sine periods and the "
                     "straight-ahead settle), one sample every dt_s")
-WHEELS = ("fl", "fr", "rl", "rr")
-#: (signal, unit) written per model to the sine-steer CSV, suffixed _planner / _8dof.
-SINE_STEER_SIGNALS = (("yaw_rate", "rad/s"), ("lat_acc", "m/s^2"), ("v_y", "m/s"), ("roll", "rad"),
-                      ("speed", "m/s"), ("F_X", "N"))
-MODEL_SUFFIXES = (("planner", "planner"), ("eight_dof", "8dof"))
+
 
 
 def _add_validate_parser(subparsers) -> None:
@@ -279,22 +275,6 @@ def _amplitude_label(a: float, taken: set[str]) -> str:
     return label
 
 
-def sine_steer_columns(result) -> tuple[dict[str, Any], dict[str, str]]:
-    """CSV columns and units of one sine-steer run: t, delta, then per model (suffix _planner,
-    _8dof) yaw_rate, lat_acc, v_y, roll, speed, F_X, Fz_fl, Fz_fr, Fz_rl, Fz_rr."""
-    cols: dict[str, Any] = {"t": result.t, "delta": result.delta}
-    units = {"t": "s", "delta": "rad"}
-    for attr, suffix in MODEL_SUFFIXES:
-        rec = getattr(result, attr)
-        for key, unit in SINE_STEER_SIGNALS:
-            cols[f"{key}_{suffix}"] = rec[key]
-            units[f"{key}_{suffix}"] = unit
-        for j, w in enumerate(WHEELS):
-            cols[f"Fz_{w}_{suffix}"] = rec["Fz"][:, j]
-            units[f"Fz_{w}_{suffix}"] = "N"
-    return cols, units
-
-
 def _check_validate_options(args: argparse.Namespace) -> None:
     check_positive("--speed", args.speed)
     check_positive("--frequency", args.frequency)
@@ -316,7 +296,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     out = make_out_dir(args.out)
 
     from .csvlog import write_csv
-    from .experiments.sine_steer import amplitude_for_peak, run_sine_steer
+    from .experiments.sine_steer import amplitude_for_peak, run_sine_steer, sine_steer_columns
     from .plots.validation import peak_lat_acc_g, plot_sine_steer
 
     if args.amplitudes:

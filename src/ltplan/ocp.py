@@ -100,6 +100,11 @@ class PlannerConfig:
 OBSTACLE_FIELDS = ("active", "s0", "y0", "v_t", "v_n", "a_t", "a_n", "dl", "dw")
 
 
+def power_speed(v, v_min: float):
+    """Smooth max(v, v_min) [m/s] at which the power limit F_X <= P_max / max(v, v_min) is taken (F8)."""
+    return 0.5 * (v + v_min + ca.sqrt((v - v_min) ** 2 + 0.01))
+
+
 def _inlined(fn: ca.Function, single: bool):
     """Call ``fn`` with its expression graph inlined into the caller's (MX) graph."""
     def call(*args):
@@ -232,8 +237,7 @@ class PlannerOCP:
             add((outs["a_x"] ** 2 + outs["a_y"] ** 2) / (mu * G) ** 2, -ca.inf, 1.0)
         # power limit (8d, F8): F_X max(v, v_min) <= P_max (braking limit: a variable bound)
         f_x = uk[i_lon] if is_dt else m * uk[i_lon]
-        v_pow = 0.5 * (xk[ix["v"]] + cfg.v_min_power_mps + ca.sqrt((xk[ix["v"]] - cfg.v_min_power_mps) ** 2 + 0.01))
-        add(f_x * v_pow / veh.max_power_W, -ca.inf, 1.0)
+        add(f_x * power_speed(xk[ix["v"]], cfg.v_min_power_mps) / veh.max_power_W, -ca.inf, 1.0)
         if cfg.model == "particle":  # the road-wheel angle limit mapped to psidot = v tan(delta_max)/L
             add(uk[i_lat] * L / (ca.fmax(xk[ix["v"]], 1.0) * math.tan(veh.max_steer_rad)), -1.0, 1.0)
         if cfg.a_y_max_mps2 is not None:

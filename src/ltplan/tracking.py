@@ -22,6 +22,7 @@ import numpy as np
 from .errors import InputError
 from .models import build_model
 from .models.base import rk4
+from .ocp import power_speed
 from .vehicle import G, VehicleParams
 
 #: References per node: y_e [m], course angle chi = psi_e + beta [rad], yaw rate [rad/s], speed [m/s].
@@ -107,8 +108,7 @@ class TrackingMPC:
             g.append(d_delta / rate_max)  # steering-rate limit
             lbg.append(-1.0)
             ubg.append(1.0)
-            v_pow = 0.5 * (x[ix["v"]] + 5.0 + ca.sqrt((x[ix["v"]] - 5.0) ** 2 + 0.01))
-            g.append(u[1] * v_pow / veh.max_power_W)  # power limit (F8)
+            g.append(u[1] * power_speed(x[ix["v"]], 5.0) / veh.max_power_W)  # power limit (F8)
             lbg.append(-ca.inf)
             ubg.append(1.0)
             outs = dict(zip(mod.output_names, mod.outputs(x, u, p_kappa[k])))

@@ -171,10 +171,9 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
 
 
 def _experiment1(res: PaperResults, vehicle: VehicleParams, quick: bool, progress: Progress) -> None:
-    from ..cli import sine_steer_columns
     from ..csvlog import write_csv
     from ..plots.validation import peak_lat_acc_g
-    from .sine_steer import amplitude_for_peak, run_sine_steer
+    from .sine_steer import amplitude_for_peak, run_sine_steer, sine_steer_columns
 
     targets = (("small", 0.25, 0.05),) if quick else (("small", 0.25, 0.05), ("large", 0.7, 0.10))
     for label, target_g, goal in targets:

@@ -156,3 +156,26 @@ def _planner_peak(model, step, amplitude, frequency_hz, speed_mps, dt_s=0.01) ->
         peak = max(peak, abs(model.output_values(x, u)["lat_acc"]))
         x = np.asarray(step(x, u, 0.0)).ravel()
     return peak
+
+
+WHEELS = ("fl", "fr", "rl", "rr")
+#: (signal, unit) written per model to the sine-steer CSV, suffixed _planner / _8dof.
+SINE_STEER_SIGNALS = (("yaw_rate", "rad/s"), ("lat_acc", "m/s^2"), ("v_y", "m/s"), ("roll", "rad"),
+                      ("speed", "m/s"), ("F_X", "N"))
+MODEL_SUFFIXES = (("planner", "planner"), ("eight_dof", "8dof"))
+
+
+def sine_steer_columns(result: SineSteerResult) -> tuple[dict, dict[str, str]]:
+    """CSV columns and units of one sine-steer run: t, delta, then per model (suffix _planner,
+    _8dof) yaw_rate, lat_acc, v_y, roll, speed, F_X, Fz_fl, Fz_fr, Fz_rl, Fz_rr."""
+    cols: dict = {"t": result.t, "delta": result.delta}
+    units = {"t": "s", "delta": "rad"}
+    for attr, suffix in MODEL_SUFFIXES:
+        rec = getattr(result, attr)
+        for key, unit in SINE_STEER_SIGNALS:
+            cols[f"{key}_{suffix}"] = rec[key]
+            units[f"{key}_{suffix}"] = unit
+        for j, w in enumerate(WHEELS):
+            cols[f"Fz_{w}_{suffix}"] = rec["Fz"][:, j]
+            units[f"Fz_{w}_{suffix}"] = "N"
+    return cols, units
