@@ -16,9 +16,9 @@ import pytest
 from ltplan.models import build_model
 from ltplan.obstacles import Obstacle, ellipse_semi_axes
 from ltplan.ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
-from ltplan.planner import Planner
+from ltplan.planner import PUSH_OUT_BAND, Planner
 from ltplan.scenario import Scenario, load_scenario
-from ltplan.simulate import simulate
+from ltplan.simulate import initial_planner_state, simulate
 from ltplan.vehicle import G
 
 PLANNERS = ("particle", "kinematic", "new")
@@ -297,3 +297,47 @@ def test_failed_solve_falls_back_to_shifted_plan(suv, monkeypatch):
     assert all(r["converged"] for r in log.rows[12:])
     assert np.abs(log.column("y_e")).max() < 0.05
     assert np.abs(log.column("speed") - 20.0).max() < 0.5
+
+
+# ------------------------------------------------------------------------------------------
+# guess push-out: a guess on an obstacle's centre line is nudged to the side with more room
+# ------------------------------------------------------------------------------------------
+
+def test_push_out_nudges_only_nodes_on_the_centre_line(suv):
+    sc = load_scenario("paper").with_planner(model="kinematic", horizon=10)
+    pl = Planner(suv, sc.planner)
+    static = dataclasses.replace(sc.obstacles[0], s0_m=15.0)
+    obs = pl.obstacle_parameters([static], 0.0)
+    dw = obs[0, OBSTACLE_FIELDS.index("dw")]
+    states, _ = pl._cold_guess(initial_planner_state(pl.model, sc))  # y_e = 0 at 20 m/s: s = 0..20 m
+    iy, is_ = pl.model.ix("y_e"), pl.model.ix("s")
+    states[9, iy] = 0.5 * dw  # inside the ellipse, but off its centre line
+    pushed = pl._push_out_of_obstacles(states, obs, 0.0, (-0.8, 4.3))  # more room on the left
+    moved = np.flatnonzero(pushed[:, iy] != states[:, iy])
+    assert len(moved) >= 3 and 9 not in moved and 0 not in moved
+    assert np.all(np.abs(states[moved, is_] - 15.0) < 10.0)  # near the car
+    assert np.allclose(pushed[moved, iy], PUSH_OUT_BAND * dw)
+    right = pl._push_out_of_obstacles(states, obs, 0.0, (-4.3, 0.8))  # more room on the right
+    assert np.allclose(right[moved, iy], -PUSH_OUT_BAND * dw)
+    assert np.array_equal(np.delete(pushed, moved, axis=0), np.delete(states, moved, axis=0))
+
+
+@pytest.mark.parametrize("model", ["kinematic", "new"])
+@pytest.mark.parametrize("edges, side", [((-5.25, 5.25), 1.0), ((-5.25, 1.75), -1.0)],
+                         ids=["symmetric-road", "room-on-the-right"])
+def test_cold_start_with_car_ahead_on_the_centre_line_swerves(suv, model, edges, side):
+    """The cold guess runs through the car's centre; without the nudge IPOPT cannot leave it
+    on a symmetric road (it stops at the iteration limit)."""
+    sc = load_scenario("paper")
+    static = dataclasses.replace(sc.obstacles[0], s0_m=30.0)
+    sc = dataclasses.replace(sc, obstacles=(static,), y_right_edge_m=edges[0], y_left_edge_m=edges[1])
+    sc = sc.with_planner(model=model, horizon=25)
+    pl = Planner(suv, sc.planner)
+    res = pl.step(initial_planner_state(pl.model, sc), np.zeros(pl.model.nu), list(sc.obstacles), sc.road,
+                  sc.y_ref_m, sc.v_ref_mps, sc.ego_bounds(suv.width_m))
+    assert res.plan.success, res.plan.status
+    st = res.plan.states
+    at_car = np.argmin(np.abs(st[:, pl.model.ix("s")] - 30.0))
+    dw = pl.obstacle_parameters([static], 0.0)[0, OBSTACLE_FIELDS.index("dw")]
+    assert side * st[at_car, pl.model.ix("y_e")] > 0.9 * dw
+    assert st[:, pl.model.ix("v")].min() > 19.0  # it swerves instead of braking

@@ -61,6 +61,19 @@ def test_curve_scenario_loads(suv):
     sc.check_start(suv.length_m, suv.width_m, sc.planner.y_buffer_m)
 
 
+def test_planner_has_one_obstacle_slot_per_obstacle(suv, tmp_path):
+    """The scenario sizes the NLP's obstacle slots to its obstacles: no switched-off ellipse rows."""
+    assert load_scenario("paper").planner.max_obstacles == 2
+    assert load_scenario("curve").planner.max_obstacles == 1
+    text = PAPER_TEXT[: PAPER_TEXT.index("[[obstacle]]")].replace("duration_s = 20.0", "duration_s = 0.3")
+    path = tmp_path / "empty.toml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path)
+    assert sc.obstacles == () and sc.planner.max_obstacles == 0
+    log = simulate(sc.with_planner(model="kinematic", horizon=10), suv)  # an NLP without ellipse rows
+    assert log.n_steps == 3 and log.n_failed == 0
+
+
 def test_unknown_built_in_name():
     with pytest.raises(InputError, match="unknown scenario"):
         load_scenario("papr")

@@ -19,9 +19,11 @@ from pathlib import Path
 
 import casadi as ca
 
-#: gcc flags: -O1 compiles the large derivative code several times faster than -O2/-O3 for a
-#: few per cent of run time.
-CFLAGS = ("-O1", "-fPIC", "-shared")
+#: gcc flags: -O1 compiles the large derivative code about twice as fast as -O2/-O3 (31 s vs 60-75 s
+#: for the new planner at N = 25), which were measured at most 10 % faster per function call.
+#: -fno-semantic-interposition lets gcc inline CasADi's small global helpers (``casadi_sq`` is
+#: called ~2000 times in that code) instead of calling them through the PLT.
+CFLAGS = ("-O1", "-fno-semantic-interposition", "-fPIC", "-shared")
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,10 @@ EMERGENCY_MAX_HEADING_RAD = 0.3
 V_MIN_NLP_MPS = 0.5
 #: A measured speed this little below V_MIN_NLP_MPS (integration round-off) is raised to it.
 V_MIN_TOLERANCE_MPS = 1e-3
+#: Guess nodes inside an obstacle ellipse and closer than this fraction of its half-width ``dw``
+#: to its centre line are moved this fraction of ``dw`` off the centre line (see
+#: :meth:`Planner._push_out_of_obstacles`).
+PUSH_OUT_BAND = 0.25
 
 
 @dataclass
@@ -143,10 +147,16 @@ class Planner:
 
     def _push_out_of_obstacles(self, states: np.ndarray, obstacles: np.ndarray, s_ego: float,
                                y_bounds: tuple[float, float]) -> np.ndarray:
-        """Move guess nodes that lie inside an obstacle ellipse to the side with more room.
+        """Nudge guess nodes that sit inside an obstacle ellipse on its centre line to one side.
 
-        Gradient-based solvers cannot pick a side when the guess sits on the obstacle's centre
-        line (the ellipse gradient in y vanishes there); this decides it from the lane bounds.
+        On the centre line the ellipse's lateral gradient vanishes, so a gradient-based solver
+        cannot pick a side there (it would brake instead). Nodes inside the NLP's stretched
+        ellipse and within ``PUSH_OUT_BAND * dw`` of its centre line are moved to
+        ``PUSH_OUT_BAND * dw`` off it, on the side with more room to the lane bounds. Nodes
+        already off the centre line are left alone: the solver moves them out along the
+        gradient, and a large jump here would only leave shooting defects for it to undo (with a
+        jump to the ellipse's edge, the steps where the static car enters the horizon needed up
+        to 17 IPOPT iterations instead of up to 14).
         """
         mod = self.model
         iy, is_, it = mod.ix("y_e"), mod.ix("s"), mod.ix("x_t")
@@ -159,15 +169,16 @@ class Planner:
             s_o = s_ego + o[f["s0"]] + o[f["v_t"]] * t + 0.5 * o[f["a_t"]] * t**2
             y_o = o[f["y0"]] + o[f["v_n"]] * t + 0.5 * o[f["a_n"]] * t**2
             dl = o[f["dl"]] + self.config.ts_s * out[1:, mod.ix("zeta")]  # the NLP's stretched ellipse (F12)
-            ell = ((out[1:, iy] - y_o) / o[f["dw"]]) ** 2 + ((out[1:, is_] - s_o) / dl) ** 2
-            inside = ell < 1.05
-            if not inside.any():
+            dw = o[f["dw"]]
+            ell = ((out[1:, iy] - y_o) / dw) ** 2 + ((out[1:, is_] - s_o) / dl) ** 2
+            on_centre = (ell < 1.0) & (np.abs(out[1:, iy] - y_o) < PUSH_OUT_BAND * dw)
+            if not on_centre.any():
                 continue
-            room_left = y_bounds[1] - (y_o + o[f["dw"]])
-            room_right = (y_o - o[f["dw"]]) - y_bounds[0]
+            room_left = y_bounds[1] - (y_o + dw)
+            room_right = (y_o - dw) - y_bounds[0]
             side = np.where(room_left >= room_right, 1.0, -1.0)
-            target = np.clip(y_o + side * 1.05 * o[f["dw"]], y_bounds[0], y_bounds[1])
-            out[1:, iy] = np.where(inside, target, out[1:, iy])
+            target = np.clip(y_o + side * PUSH_OUT_BAND * dw, y_bounds[0], y_bounds[1])
+            out[1:, iy] = np.where(on_centre, target, out[1:, iy])
         return out
 
     # -- emergency plan -----------------------------------------------------------------------

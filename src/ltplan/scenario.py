@@ -156,8 +156,9 @@ def parse_scenario(data: dict, src: str) -> Scenario:
             a_t_mps2=t.number("a_t_mps2", 0.0), a_n_mps2=t.number("a_n_mps2", 0.0),
         ))
         t.finish()
-    if len(obstacles) > planner.max_obstacles:
-        planner = replace(planner, max_obstacles=len(obstacles))
+    # one obstacle slot per obstacle: the NLP carries no switched-off ellipse rows (paper eq. 8e
+    # has one constraint per obstacle)
+    planner = replace(planner, max_obstacles=len(obstacles))
     return Scenario(name=name, road=road, y_ref_m=y_ref, y_right_edge_m=right, y_left_edge_m=left,
                     ego_s0_m=ego["s0"], ego_y0_m=ego["y0"], ego_speed_mps=ego["speed"], v_ref_mps=ego["v_ref"],
                     obstacles=tuple(obstacles), vehicle=vehicle, cg_height_factor=cg, planner=planner,
