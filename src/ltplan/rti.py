@@ -22,9 +22,13 @@ from .ocp import Plan, PlannerOCP
 
 #: Options of the QP solvers tried for the RTI step.
 QP_OPTIONS = {
-    # ADMM to 1e-4 without polishing: measured fastest here (median 1.9 ms for the new planner at
-    # N = 25); a QP that does not converge in max_iter counts as a failed step (fallback)
-    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 10000, "polish": False},
+    # ADMM to 1e-4 without polishing, termination checked every 5 iterations (default 25) and 5
+    # Ruiz scaling passes (default 10): median 1.1 ms for the new planner at N = 25 against 1.75 ms
+    # with OSQP's defaults for both, same share of solved QPs. A QP that has not converged in
+    # max_iter counts as a failed step (fallback); the QPs that failed here did not converge in
+    # 10000 iterations either, and 4000 cut the longest step from ~180 to ~70 ms.
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 4000, "polish": False,
+                      "check_termination": 5, "scaling": 5},
              "warm_start_primal": True, "warm_start_dual": True},
     "qrqp": {"print_iter": False, "print_header": False},
     "proxqp": {"proxqp": {"eps_abs": 1e-7, "max_iter": 1000}},
