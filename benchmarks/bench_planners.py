@@ -9,6 +9,10 @@ propagating its own model, exactly the loop of :func:`ltplan.simulate.simulate`)
 ``ltplan``
     ``Planner(..., codegen=True)``: the NLP and its derivatives compiled to C (cached in
     ``~/.cache/ltplan``), SX stage function, primal-dual warm start.
+``ltplan-fatrop``
+    ``Planner(..., codegen=True, solver="fatrop")`` (:mod:`ltplan.stagewise`): the same NLP in
+    stage-wise form (the previous input lifted into the state), compiled to C, solved by
+    FATROP's Riccati-based interior point; primal warm start (FATROP takes no multipliers).
 ``ltplan-nocodegen``
     ``Planner(..., codegen=False)``: the same NLP as one inlined SX graph evaluated by CasADi's
     virtual machine, same warm start.
@@ -52,9 +56,9 @@ per-function timing statistics. It then
 - checks the issue's targets, and writes everything (machine, library versions, per-step
   numbers) as JSON.
 
-Run (from the repository root; about 2.5 min with the solvers cached, 1.7 min of it the
-paper-style baseline; the first time a few minutes more to compile the 6 IPOPT solvers and the
-6 RTI linearisations)::
+Run (from the repository root; about 2.5 min with the solvers cached, most of it the paper-style
+baseline; the first time a few minutes more to compile the 6 IPOPT solvers, the 6 FATROP
+solvers and the 6 RTI linearisations)::
 
     python benchmarks/bench_planners.py
 
@@ -92,7 +96,7 @@ from ltplan.scenario import Scenario, load_scenario  # noqa: E402
 from ltplan.simulate import simulate  # noqa: E402
 from ltplan.vehicle import G, load_vehicle  # noqa: E402
 
-VARIANTS = ("ltplan", "ltplan-rti", "ltplan-nocodegen", "paper-style")
+VARIANTS = ("ltplan", "ltplan-fatrop", "ltplan-rti", "ltplan-nocodegen", "paper-style")
 #: Variants that do not solve the NLP to convergence: no same-solution check, a quality-loss
 #: measurement instead (:func:`rti_quality`).
 APPROXIMATE_VARIANTS = ("ltplan-rti",)
@@ -300,6 +304,8 @@ def paper_scenario(model: str, horizon: int, duration_s: float, a_y_max_g: float
 def make_planner(variant: str, vehicle, config, rti_shadow: bool = True) -> Planner:
     if variant == "ltplan":
         planner = Planner(vehicle, config, warm_start=True, codegen=True)
+    elif variant == "ltplan-fatrop":
+        planner = Planner(vehicle, config, warm_start=True, codegen=True, solver="fatrop")
     elif variant == "ltplan-rti":
         planner = Planner(vehicle, config, warm_start=True, codegen=True, rti=True)
         planner.ocp = RtiProbe(planner.ocp, shadow=rti_shadow)
@@ -799,12 +805,12 @@ def format_report(result: dict) -> str:
                 fns = ", ".join(f"{k} {val:.2f}" for k, val in sorted(tb["functions_ms_per_step"].items(),
                                                                          key=lambda kv: -kv[1]) if val >= 0.005)
                 lines.append(f"  {name}: per step {tb['solve_ms_per_step']:.2f} ms = NLP functions "
-                             f"{tb['nlp_functions_ms_per_step']:.2f} + IPOPT/overhead {tb['rest_ms_per_step']:.2f} "
+                             f"{tb['nlp_functions_ms_per_step']:.2f} + solver/overhead {tb['rest_ms_per_step']:.2f} "
                              f"[{fns}]")
                 fit = tb.get("fit_vs_iterations")
                 if fit:
                     lines.append("  " + " " * len(name) + "  fit over steps: " + "; ".join(
-                        f"{k.replace('nlp_functions', 'functions').replace('rest', 'IPOPT/overhead')} "
+                        f"{k.replace('nlp_functions', 'functions').replace('rest', 'solver/overhead')} "
                         f"{v['fixed_ms']:.2f} + {v['per_iteration_ms']:.2f}/iter" for k, v in fit.items()))
             ri = res.get("rti")
             if ri:
@@ -907,7 +913,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizons", nargs="+", type=int, default=[13, 25], help="horizons N (default: 13 25)")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time per run [s] (default 20: 200 steps)")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS + EXTRA_VARIANTS,
-                    help="solver variants (default: ltplan ltplan-rti ltplan-nocodegen paper-style; the "
+                    help="solver variants (default: ltplan ltplan-fatrop ltplan-rti ltplan-nocodegen paper-style; the "
                          "same-solution check needs paper-style, the RTI closed-loop comparison a converged "
                          "variant; paper-style-inline: paper-style with the stages' MX graphs inlined "
                          "instead of called)")

@@ -471,6 +471,9 @@ def _add_run_parser(subparsers) -> None:
                         "through the tracking NMPC (closed loop, 0.05 s)")
     p.add_argument("--codegen", action="store_true",
                    help="compile the planner's NLP to C first (cached; faster solves)")
+    p.add_argument("--solver", choices=("ipopt", "fatrop"), default="ipopt",
+                   help="NLP solver: ipopt (default) or fatrop (the same NLP in stage-wise form, "
+                        "Riccati-based interior point: shorter worst-case steps, slower median)")
     add_out_option(p, "run-out")
     p.add_argument("--no-plots", action="store_true", help="write the CSV and summary only")
     p.set_defaults(handler=cmd_run)
@@ -521,7 +524,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from .planner import Planner
 
-    planner = Planner(vehicle, cfg, codegen=args.codegen)
+    planner = Planner(vehicle, cfg, codegen=args.codegen, solver=args.solver)
     plant = None
     if args.plant == "8dof":
         from .closedloop import EightDofPlant

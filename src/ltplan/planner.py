@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 #: Fallback codes of :attr:`PlanResult.fallback` (the ``fallback`` log column) and their names.
 FALLBACK_NONE, FALLBACK_SHIFTED, FALLBACK_EMERGENCY = 0, 1, 2
 FALLBACK_KINDS = ("none", "shifted", "emergency")
+#: NLP solvers of :class:`Planner` (``solver=``).
+SOLVERS = ("ipopt", "fatrop")
 
 #: Emergency plan: braking deceleration as a fraction of mu g ...
 EMERGENCY_DECEL_MU = 0.8
@@ -89,16 +91,29 @@ class Planner:
     """
 
     def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True,
-                 codegen: bool = False, max_fallback_steps: int = 3, rti: bool = False):
+                 codegen: bool = False, max_fallback_steps: int = 3, rti: bool = False,
+                 solver: str = "ipopt"):
         """``codegen``: compile the NLP to C (:mod:`ltplan.codegen`). ``rti``: real-time
         iteration, one Gauss-Newton SQP step per planner step (:mod:`ltplan.rti`) instead of
-        IPOPT to convergence. ``max_fallback_steps``: consecutive failed solves answered with the
-        shifted previous plan before the emergency plan takes over."""
+        solving to convergence. ``solver``: ``"ipopt"`` (default), or ``"fatrop"``, the same NLP
+        in stage-wise form for FATROP's Riccati-based interior point (:mod:`ltplan.stagewise`).
+        ``max_fallback_steps``: consecutive failed solves answered with the shifted previous
+        plan before the emergency plan takes over."""
         if isinstance(max_fallback_steps, bool) or not isinstance(max_fallback_steps, int) or max_fallback_steps < 0:
             raise ValueError(f"max_fallback_steps must be a non-negative integer, not {max_fallback_steps!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
+        if rti and solver != "ipopt":
+            raise ValueError("the real-time iteration (rti=True) uses IPOPT for its cold steps: solver must be 'ipopt'")
         self.vehicle = vehicle
         self.config = config
-        self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
+        if solver == "fatrop":
+            from .stagewise import StagewiseOCP
+
+            # the template only lends its stage function and layout: no IPOPT solver compiled
+            self.ocp = StagewiseOCP(PlannerOCP(vehicle, config, graph="mx"), codegen=codegen)
+        else:
+            self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
         if rti:
             from .rti import RtiOCP
 
