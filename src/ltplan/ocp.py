@@ -66,7 +66,7 @@ class PlannerConfig:
     tyre: ``smooth`` or ``exact`` eq. 7 tyre inside the optimiser (double track only).
     rk4_substeps: RK4 steps per shooting interval.
     v_min_power_mps: speed below which the power limit is evaluated at this speed (F8).
-    max_iter, tol, max_cpu_time_s: IPOPT settings.
+    max_iter, tol: NLP solver settings (IPOPT or FATROP); max_cpu_time_s: IPOPT only.
     """
 
     model: str = "double_track"
