@@ -126,6 +126,28 @@ class Plan:
     inputs: np.ndarray   # (N, nu)
 
 
+def solve_nlp(solver: ca.Function, unpack, w0: np.ndarray, p: np.ndarray, x_bounds, g_bounds,
+              lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> tuple[Plan, dict]:
+    """One call of an ``nlpsol`` ``solver`` from the (scaled) guess ``w0``, warm-started with the
+    multipliers if both are given. Returns the :class:`Plan` (``unpack(w)`` gives its states and
+    inputs; timed around the solver call alone) and the raw primal-dual result ``{w, lam_x, lam_g}``."""
+    args = dict(x0=w0, p=p, lbx=x_bounds[0], ubx=x_bounds[1], lbg=g_bounds[0], ubg=g_bounds[1])
+    if lam_x is not None and lam_g is not None:
+        args.update(lam_x0=lam_x, lam_g0=lam_g)
+    t0 = time.perf_counter()
+    sol = solver(**args)
+    elapsed = time.perf_counter() - t0
+    stats = solver.stats()
+    w_opt = np.asarray(sol["x"]).ravel()
+    states, inputs = unpack(w_opt)
+    success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w_opt)))
+    plan = Plan(success=success, status=str(stats.get("return_status", "unknown")),
+                iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
+                cost=float(sol["f"]), states=states, inputs=inputs)
+    raw = {"w": w_opt, "lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_g"]).ravel()}
+    return plan, raw
+
+
 class PlannerOCP:
     """The parametric NLP of one planner configuration, built once and solved repeatedly."""
 
@@ -423,22 +445,7 @@ class PlannerOCP:
         """Solve once. Returns the plan (states with *relative* s) and the raw primal-dual result."""
         lbx, ubx = self.variable_bounds(y_bounds)
         w0 = np.clip(self.pack(guess_states, guess_inputs), lbx, ubx)
-        args = dict(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
-        if lam_x is not None and lam_g is not None:
-            args.update(lam_x0=lam_x, lam_g0=lam_g)
-        t0 = time.perf_counter()
-        sol = self.solver(**args)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w_opt = np.asarray(sol["x"]).ravel()
-        states, inputs = self.unpack(w_opt)
-        finite = bool(np.all(np.isfinite(w_opt)))
-        success = bool(stats.get("success", False)) and finite
-        plan = Plan(success=success, status=str(stats.get("return_status", "unknown")),
-                    iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
-                    cost=float(sol["f"]), states=states, inputs=inputs)
-        raw = {"w": w_opt, "lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_g"]).ravel()}
-        return plan, raw
+        return solve_nlp(self.solver, self.unpack, w0, p, (lbx, ubx), (self.lbg, self.ubg), lam_x, lam_g)
 
     def shift_duals(self, lam_x: np.ndarray, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Shift the multipliers by one stage (the last stage is repeated)."""

@@ -23,12 +23,10 @@ start and needs about twice the iterations (see ``benchmarks/README.md``).
 
 from __future__ import annotations
 
-import time
-
 import casadi as ca
 import numpy as np
 
-from .ocp import Plan, PlannerOCP
+from .ocp import Plan, PlannerOCP, solve_nlp
 
 #: FATROP settings besides tolerance and iteration limit: a small initial barrier parameter and
 #: bound push suit the warm start from the shifted previous plan (measured while developing
@@ -170,18 +168,4 @@ class StagewiseOCP:
         lbx, ubx = self.variable_bounds(y_bounds)
         u_prev = self.template.split_parameters(p)[1]
         w0 = np.clip(self.pack(guess_states, guess_inputs, u_prev), lbx, ubx)
-        args = dict(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
-        if lam_x is not None and lam_g is not None:
-            args.update(lam_x0=lam_x, lam_g0=lam_g)
-        t0 = time.perf_counter()
-        sol = self.solver(**args)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w_opt = np.asarray(sol["x"]).ravel()
-        states, inputs = self.unpack(w_opt)
-        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w_opt)))
-        plan = Plan(success=success, status=str(stats.get("return_status", "unknown")),
-                    iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
-                    cost=float(sol["f"]), states=states, inputs=inputs)
-        raw = {"w": w_opt, "lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_g"]).ravel()}
-        return plan, raw
+        return solve_nlp(self.solver, self.unpack, w0, p, (lbx, ubx), (self.lbg, self.ubg), lam_x, lam_g)
