@@ -20,7 +20,8 @@ from .models.eight_dof import initial_state
 from .obstacles import Obstacle, footprint, rectangle_clearance
 from .road import Road
 from .tracking import TrackingConfig, TrackingMPC
-from .vehicle import G, VehicleParams
+from .constants import G
+from .vehicle import VehicleParams
 
 #: Extra log columns of a closed-loop run (per planner step, values at its end) and their units.
 PLANT_UNITS = {

@@ -30,7 +30,8 @@ import numpy as np
 from .errors import InputError
 from .models import VehicleModel, build_model, planner_name
 from .models.base import rk4
-from .vehicle import G, VehicleParams
+from .constants import G
+from .vehicle import VehicleParams
 
 
 @dataclass(frozen=True)

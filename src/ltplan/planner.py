@@ -28,7 +28,8 @@ from .interrupts import InterruptLatch
 from .obstacles import Obstacle, ellipse_semi_axes
 from .ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
 from .road import Road
-from .vehicle import G, VehicleParams
+from .constants import G
+from .vehicle import VehicleParams
 
 log = logging.getLogger(__name__)
 

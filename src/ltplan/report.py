@@ -24,7 +24,7 @@ from . import __version__
 from .experiments.paper import CRITERIA, EXPERIMENTS, PAPER_TABLE1, PLANNER_RUNS, PaperResults, check_findings, timing_table
 from .models.double_track import planner_tyre
 from .ocp import Weights
-from .vehicle import G
+from .constants import G
 
 
 @dataclass

@@ -28,7 +28,8 @@ from .csvlog import CsvAppender
 from .planner import Planner
 from .scenario import Scenario
 from .simulate import SimLog, log_units, simulate
-from .vehicle import G, VehicleParams, load_vehicle
+from .constants import G
+from .vehicle import VehicleParams, load_vehicle
 
 
 @dataclass

@@ -18,7 +18,8 @@ from .models import planner_name
 from .obstacles import Obstacle, ellipse_semi_axes
 from .ocp import PlannerConfig, Weights
 from .road import Road, SegmentRoad, SplineRoad, StraightRoad
-from .vehicle import PRESETS, G
+from .constants import G
+from .vehicle import PRESETS
 
 BUILT_IN = ("paper", "curve")
 

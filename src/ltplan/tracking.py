@@ -23,7 +23,8 @@ from .errors import InputError
 from .models import build_model
 from .models.base import rk4
 from .ocp import power_speed
-from .vehicle import G, VehicleParams
+from .constants import G
+from .vehicle import VehicleParams
 
 #: References per node: y_e [m], course angle chi = psi_e + beta [rad], yaw rate [rad/s], speed [m/s].
 REFERENCE_NAMES = ("y_e", "chi", "yaw_rate", "speed")

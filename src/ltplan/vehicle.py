@@ -31,7 +31,7 @@ from .errors import InputError
 from .fields import Table, load_toml
 from .tires import MagicFormulaTyre, load_tyre
 
-G = 9.81  # gravitational acceleration [m/s^2]
+from .constants import G  # noqa: F401  (re-exported: ltplan.vehicle.G)
 
 PRESETS = ("suv", "sedan", "van")
 

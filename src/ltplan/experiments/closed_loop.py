@@ -17,7 +17,8 @@ from typing import Callable
 
 from ..closedloop import EightDofPlant
 from ..scenario import Scenario
-from ..vehicle import G, load_vehicle
+from ..constants import G
+from ..vehicle import load_vehicle
 from .paper import EXPERIMENTS
 
 CLOSED_LOOP_PLANNERS = (("particle", "particle"), ("kinematic", "kinematic"), ("new", "double_track"))

@@ -20,7 +20,8 @@ import numpy as np
 from ..interrupts import InterruptLatch
 from ..scenario import Scenario, load_scenario
 from ..simulate import SimLog
-from ..vehicle import G, VehicleParams, load_vehicle
+from ..constants import G
+from ..vehicle import VehicleParams, load_vehicle
 
 #: The runs of experiments 2 and 3: (label, planner model, CG-height factor).
 PLANNER_RUNS = (

@@ -18,7 +18,8 @@ import numpy as np
 
 from ..models import build_model
 from ..models.eight_dof import initial_state
-from ..vehicle import G, VehicleParams
+from ..constants import G
+from ..vehicle import VehicleParams
 
 #: Speed-controller gains: force command = m (KP e + KI int e), e in m/s.
 SPEED_KP = 2.0  # 1/s

@@ -14,7 +14,8 @@ from __future__ import annotations
 import casadi as ca
 
 from ..tires import SimplifiedTyre
-from ..vehicle import G, VehicleParams
+from ..constants import G
+from ..vehicle import VehicleParams
 from .base import VehicleModel, make_model
 
 STATES = ("v", "psi_e", "y_e", "s", "v_y", "r", "x_t", "zeta")

@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..vehicle import G, VehicleParams
+from ..constants import G
+from ..vehicle import VehicleParams
 from .base import VehicleModel, make_model
 
 STATES = ("u", "v", "r", "phi", "phidot", "omega_fl", "omega_fr", "omega_rl", "omega_rr",

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..experiments.sine_steer import SineSteerResult
-from ..vehicle import G
+from ..constants import G
 
 WHEELS = ("fl", "fr", "rl", "rr")
 MODEL_LABELS = {"eight_dof": "8-DOF", "planner": "planner (double track)"}
