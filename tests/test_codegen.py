@@ -232,3 +232,26 @@ def test_cache_location_follows_ltplan_cache(tmp_path, monkeypatch):
     monkeypatch.delenv("LTPLAN_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_dir(create=False) == tmp_path / "xdg" / "ltplan" / "solvers"
+
+
+def test_interrupted_compile_leaves_no_partial_file(tmp_cache, tmp_path, monkeypatch):
+    import signal
+
+    # the fake compiler has written half a library when Ctrl-C arrives
+    script = _fake_compiler(tmp_path, 'for a; do out="$a"; done\nprintf "partial" > "$out"\nexec sleep 10\n')
+    monkeypatch.setenv("CC", str(script))
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.5)
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            compile_library(small_function(), "t_small")
+        assert time.monotonic() - t0 < 5  # the compiler was stopped, not waited for
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert list(tmp_cache.iterdir()) == []
