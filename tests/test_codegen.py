@@ -255,3 +255,21 @@ def test_interrupted_compile_leaves_no_partial_file(tmp_cache, tmp_path, monkeyp
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
     assert list(tmp_cache.iterdir()) == []
+
+
+def test_progress_is_printed_by_default_only_on_a_terminal(monkeypatch):
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.delenv("LTPLAN_PROGRESS")
+    tty, pipe = Terminal(), io.StringIO()
+    monkeypatch.setattr("sys.stderr", tty)
+    compile_library(small_function(1.0), "t_small")
+    monkeypatch.setattr("sys.stderr", pipe)
+    compile_library(small_function(2.0), "t_small")
+    lines = tty.getvalue().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("ltplan: compiling t_small (") and "compiled t_small in" in lines[1]
+    assert pipe.getvalue() == ""
