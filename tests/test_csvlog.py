@@ -143,7 +143,8 @@ def test_round_trip_of_floats_ints_bools_strings_and_missing_values(tmp_path):
     assert back["ok"].tolist() == [1.0, 0.0, 0.0, 1.0]
     assert back["status"].dtype == object
     assert back["status"].tolist() == ["ok", 'a, "quoted" text', "multi\nline", ""]
-    assert back["big"][0] == 1e300 and math.isnan(back["big"][1]) and back["big"][2] == -np.inf and back["big"][3] == 3.0
+    assert back["big"][0] == 1e300 and math.isnan(back["big"][1])  # a missing key -> nan
+    assert back["big"][2] == -np.inf and back["big"][3] == 3.0
     assert path.read_text().splitlines()[1:3] == ["0,1.23456789,7,1,ok,1e+300", '0.1,nan,-3,0,"a, ""quoted"" text",nan']
 
 
