@@ -41,8 +41,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import casadi as ca
+if TYPE_CHECKING:  # casadi is only needed by the caller's objects: `ltplan cache` stays light
+    import casadi as ca
 
 __all__ = ["CFLAGS", "CompiledLibrary", "CompileError", "CacheEntry", "cache_dir", "cache_entries",
            "cache_size_bytes", "clear_cache", "compile_solver", "compile_library", "estimate_compile_s"]
