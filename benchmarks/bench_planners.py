@@ -3,28 +3,29 @@
 
 For each planner (particle, kinematic, new = double_track) and horizon (N = 13 and N = 25) this
 runs the built-in ``paper`` scenario (SUV, full 20 s = 200 receding-horizon steps, each planner
-propagating its own model, exactly the loop of :func:`ltplan.simulate.simulate`) through several
+propagating its own model, exactly the loop of :func:`ltplan.simulation.simulate`) through several
 *variants* of the same optimal-control problem, all in one process:
 
 ``ltplan``
-    ``Planner(..., codegen=True)``: the NLP and its derivatives compiled to C (cached in
+    ``SolverOptions(codegen=True)`` (back end ``ipopt``): the NLP and its derivatives compiled to C (cached in
     ``~/.cache/ltplan``), SX stage function, primal-dual warm start.
 ``ltplan-fatrop``
-    ``Planner(..., codegen=True, solver="fatrop")`` (:mod:`ltplan.stagewise`): the same NLP in
+    ``SolverOptions(solver="fatrop", codegen=True)`` (:mod:`ltplan.solvers.fatrop`): the same NLP in
     stage-wise form (the previous input lifted into the state), compiled to C, solved by
     FATROP's Riccati-based interior point; primal warm start (FATROP takes no multipliers).
 ``ltplan-nocodegen``
-    ``Planner(..., codegen=False)``: the same NLP as one inlined SX graph evaluated by CasADi's
+    ``SolverOptions(codegen=False)``: the same NLP as one inlined SX graph evaluated by CasADi's
     virtual machine, same warm start.
 ``ltplan-rti``
-    ``Planner(..., codegen=True, rti=True)`` (:mod:`ltplan.rti`): real-time iteration, one
+    ``SolverOptions(solver="rti", codegen=True)`` (:mod:`ltplan.solvers.rti`): real-time iteration, one
     Gauss-Newton SQP step per planner step (the linearisation compiled to C, one convex QP solved
     by OSQP), warm-started from the shifted previous iterate; a step without multipliers (the
     first, or the one after a QP failure) is solved by the compiled IPOPT solver to convergence.
     Its solve time is the linearisation plus the QP. It does not compute the same solution, so
     instead of the same-solution check it gets a quality-loss measurement (below).
 ``paper-style``
-    what the paper describes: the same model, cost and constraints written with CasADi's Opti
+    back end ``opti`` (:mod:`ltplan.solvers.opti`), what the paper describes: the same model, cost
+    and constraints written with CasADi's Opti
     stack (``opti.variable`` for X and U, MX expressions, one call of the MX stage function per
     stage, variable bounds as ``opti.bounded`` constraints), IPOPT through
     ``opti.solver('ipopt', {'expand': False})``, no code generation, warm-started every step
@@ -43,7 +44,7 @@ per-function timing statistics. It then
   the input's scale) must agree within the stated tolerances;
 - measures what the real-time iteration loses against full convergence. In the RTI's closed
   loop, every RTI step also solves the *same* NLP (same parameters, same guess, same shifted
-  multipliers) to convergence with the IPOPT ``PlannerOCP`` the RTI uses for cold steps: a
+  multipliers) to convergence with the IPOPT back end the RTI uses for cold steps: a
   "shadow" solve whose result is recorded and never applied. By default the shadow solves run
   in a repeat of the timed RTI closed loop (deterministic, checked to be bit-identical): in the
   timed run their cache traffic slowed the RTI's median by 4-9 %. Per step it records the
@@ -88,12 +89,14 @@ except ImportError:  # pragma: no cover - depends on the environment
 
 import casadi as ca  # noqa: E402
 
+from ltplan.config import SolverOptions  # noqa: E402
 from ltplan.models import planner_name  # noqa: E402
-from ltplan.baseline import PaperStyleOCP  # noqa: E402
+from ltplan.solvers.opti import OptiBackend  # noqa: E402
+from ltplan.solvers.rti import RtiBackend  # noqa: E402
 from ltplan.experiments.paper import PAPER_TABLE1  # noqa: E402
 from ltplan.planner import Planner  # noqa: E402
 from ltplan.scenario import Scenario, load_scenario  # noqa: E402
-from ltplan.simulate import simulate  # noqa: E402
+from ltplan.simulation import simulate  # noqa: E402
 from ltplan.vehicle import G, load_vehicle  # noqa: E402
 
 VARIANTS = ("ltplan", "ltplan-fatrop", "ltplan-rti", "ltplan-nocodegen", "paper-style")
@@ -144,14 +147,16 @@ DISPLAY = {"particle": "particle", "kinematic": "kinematic", "double_track": "ne
 
 
 # ------------------------------------------------------------------------------------------------
-# recording solves (the paper-style baseline itself lives in ltplan.baseline)
+# recording solves (the paper-style baseline itself is the "opti" back end, ltplan.solvers.opti)
 # ------------------------------------------------------------------------------------------------
 class RecordingOCP:
-    """Wraps a planner's OCP and keeps, for the last solve, the plan and IPOPT's statistics."""
+    """Wraps a planner's solver back end and keeps, for the last solve, the plan and the
+    solver's statistics."""
 
     def __init__(self, ocp):
         self._ocp = ocp
         self.last: dict | None = None
+        self.u_scale = ocp.problem.u_scale
 
     def __getattr__(self, name):
         return getattr(self._ocp, name)
@@ -175,20 +180,21 @@ class RecordingOCP:
 
 
 class RtiProbe:
-    """Wraps a :class:`ltplan.rti.RtiOCP` for the benchmark; a drop-in like the OCP itself.
+    """Wraps a :class:`ltplan.solvers.rti.RtiBackend` for the benchmark; a back end itself.
 
     - ``solver_stats()`` for :class:`RecordingOCP`: for an RTI step the time of the
       linearisation inside the RTI's solve (``t_wall_rti_linearise``; the rest of the solve
       time is the QP and its data handling), for a cold step IPOPT's statistics;
     - with ``shadow=True``, after every RTI step (not timed as part of it), the *shadow* solve:
       the same NLP (same ``p``, guess, bounds and multipliers) solved to convergence by the
-      template ``PlannerOCP`` (IPOPT), and the comparison of the RTI iterate with it
+      RTI's own IPOPT back end (``rti.cold``), and the comparison of the RTI iterate with it
       (``last_quality``, see :meth:`_compare`). The shadow's result is never applied.
     """
 
     def __init__(self, rti, shadow: bool = True):
         self._ocp = rti
-        self.template = t = rti.template
+        self.template = rti.cold
+        t = rti.problem
         self.shadow = shadow
         self.last_stats: dict = {}
         self.last_quality: dict | None = None
@@ -202,8 +208,9 @@ class RtiProbe:
             return out
 
         rti.linearise = timed_linearise
-        # the IPOPT NLP's own objective and constraints (``PlannerOCP.nlp``), to judge the RTI iterate
-        self._fg = ca.Function("nlp_fg", [t.nlp["x"], t.nlp["p"]], [t.nlp["f"], t.nlp["g"]])
+        # the IPOPT NLP's own objective and constraints, to judge the RTI iterate
+        nlp = rti.cold.nlp
+        self._fg = ca.Function("nlp_fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
         N, nx, b, n_obs = t.config.horizon, t.model.nx, t.block_size, t.config.max_obstacles
         kind = np.full(len(t.lbg), "ineq", dtype=object)
         kind[np.asarray(t.lbg) == np.asarray(t.ubg)] = "dynamics"  # initial state and shooting defects
@@ -217,52 +224,51 @@ class RtiProbe:
     def solver_stats(self) -> dict:
         return self.last_stats
 
-    def violation(self, w: np.ndarray, g: np.ndarray, y_bounds) -> dict:
+    def violation(self, w: np.ndarray, g: np.ndarray, bounds) -> dict:
         """Largest violation of each kind of constraint by ``w`` (scaled NLP units, >= 0)."""
-        t = self.template
+        t = self._ocp.problem
         g = np.asarray(g, dtype=float).ravel()
         over = np.maximum(np.maximum(t.lbg - g, g - t.ubg), 0.0)
-        lbx, ubx = t.variable_bounds(y_bounds)
+        lbx, ubx = bounds
         out = {k: float(over[self._row_kind == k].max(initial=0.0)) for k in ("dynamics", "ineq", "ellipse")}
         out["bounds"] = float(np.maximum(np.maximum(lbx - w, w - ubx), 0.0).max(initial=0.0))
         out["max"] = max(out.values())
         i = int(np.argmax(over)) if over.size else 0
-        nx, b = t.model.nx, t.block_size
+        nx, b = t.nx, t.block_size
         # where the worst constraint row is: stage k and row r of its block (r < nx: the shooting
         # defect of state r; stage -1: the initial-state block)
         out["worst_g_row"] = {"stage": -1 if i < nx else (i - nx) // b, "row": i if i < nx else (i - nx) % b,
                               "kind": str(self._row_kind[i]) if over.size else None}
         return out
 
-    def _compare(self, plan, raw, p, guess_states, guess_inputs, y_bounds, lam_x, lam_g) -> dict:
+    def _compare(self, plan, raw, p, guess_states, guess_inputs, bounds, duals) -> dict:
         """The shadow solve and the RTI iterate against it."""
-        t = self.template
-        ref, ref_raw = t.solve(p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
+        ref, ref_raw = self.template.solve(p, guess_states, guess_inputs, bounds, duals)
         w_rti, w_opt = np.asarray(raw["w"], dtype=float), np.asarray(ref_raw["w"], dtype=float)
         f_rti, g_rti = self._fg(w_rti, p)
         f_opt, g_opt = self._fg(w_opt, p)
         f_rti, f_opt = float(f_rti), float(f_opt)
-        du0 = np.abs(np.asarray(plan.inputs[0], dtype=float) - np.asarray(ref.inputs[0], dtype=float)) / t.u_scale
+        du0 = np.abs(np.asarray(plan.inputs[0], dtype=float) - np.asarray(ref.inputs[0], dtype=float)) / self._ocp.problem.u_scale
         return {"shadow_success": bool(ref.success), "shadow_status": ref.status,
                 "shadow_iterations": int(ref.iterations), "shadow_solve_time_s": float(ref.solve_time_s),
                 "cost_rti": f_rti, "cost_opt": f_opt,
                 "cost_rel_excess": (f_rti - f_opt) / max(abs(f_opt), COST_FLOOR),
                 "cost_rel_excess_unfloored": (f_rti - f_opt) / max(abs(f_opt), 1e-300),
-                "violation_rti": self.violation(w_rti, g_rti, y_bounds),
-                "violation_opt": self.violation(w_opt, g_opt, y_bounds),
+                "violation_rti": self.violation(w_rti, g_rti, bounds),
+                "violation_opt": self.violation(w_opt, g_opt, bounds),
                 "first_input_diff_over_scale": du0.tolist()}
 
-    def solve(self, p, guess_states, guess_inputs, y_bounds, lam_x=None, lam_g=None):
+    def solve(self, p, guess_states, guess_inputs, bounds, duals=None):
         self._lin_times.clear()
         self.last_quality = None
-        plan, raw = self._ocp.solve(p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
+        plan, raw = self._ocp.solve(p, guess_states, guess_inputs, bounds, duals)
         rti_step = not plan.status.startswith("rti cold start")
         if rti_step:
             self.last_stats = {"t_wall_rti_linearise": self._lin_times[0] if self._lin_times else math.nan}
-        else:  # solved by the template's IPOPT
+        else:  # solved by the RTI's IPOPT back end
             self.last_stats = dict(self.template.solver.stats())
         if self.shadow and rti_step and plan.success:
-            self.last_quality = self._compare(plan, raw, p, guess_states, guess_inputs, y_bounds, lam_x, lam_g)
+            self.last_quality = self._compare(plan, raw, p, guess_states, guess_inputs, bounds, duals)
         return plan, raw
 
 
@@ -301,24 +307,27 @@ def paper_scenario(model: str, horizon: int, duration_s: float, a_y_max_g: float
     return replace(sc, duration_s=duration_s)
 
 
+#: The solver options of each variant.
+VARIANT_OPTIONS = {
+    "ltplan": SolverOptions(codegen=True),
+    "ltplan-fatrop": SolverOptions(solver="fatrop", codegen=True),
+    "ltplan-rti": SolverOptions(solver="rti", codegen=True),
+    "ltplan-nocodegen": SolverOptions(codegen=False),
+    "paper-style": SolverOptions(solver="opti"),
+    "paper-style-inline": SolverOptions(solver="opti"),
+}
+
+
 def make_planner(variant: str, vehicle, config, rti_shadow: bool = True) -> Planner:
-    if variant == "ltplan":
-        planner = Planner(vehicle, config, warm_start=True, codegen=True)
-    elif variant == "ltplan-fatrop":
-        planner = Planner(vehicle, config, warm_start=True, codegen=True, solver="fatrop")
-    elif variant == "ltplan-rti":
-        planner = Planner(vehicle, config, warm_start=True, codegen=True, rti=True)
-        planner.ocp = RtiProbe(planner.ocp, shadow=rti_shadow)
-    elif variant == "ltplan-nocodegen":
-        planner = Planner(vehicle, config, warm_start=True, codegen=False)
-    elif variant == "paper-style":
-        planner = Planner(vehicle, config, warm_start=True, codegen=False)
-        planner.ocp = PaperStyleOCP(planner.ocp)
-    elif variant == "paper-style-inline":
-        planner = Planner(vehicle, config, warm_start=True, codegen=False)
-        planner.ocp = PaperStyleOCP(planner.ocp, inline=True)
-    else:
+    if variant not in VARIANT_OPTIONS:
         raise ValueError(f"unknown variant {variant!r}; choose from {', '.join(VARIANTS + EXTRA_VARIANTS)}")
+    options = VARIANT_OPTIONS[variant]
+    planner = Planner(vehicle, config, options)
+    # the benchmark's probes wrap a back end of their own (the registry shares built ones)
+    if variant == "ltplan-rti":
+        planner.backend = RtiProbe(RtiBackend(planner.problem, options), shadow=rti_shadow)
+    elif variant == "paper-style-inline":
+        planner.backend = OptiBackend(planner.problem, options, inline=True)
     return planner
 
 
@@ -401,15 +410,15 @@ def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, 
     t0 = time.perf_counter()
     planner = make_planner(variant, vehicle, scenario.planner, shadow)
     build_s = time.perf_counter() - t0
-    recorder = RecordingOCP(planner.ocp)
-    planner.ocp = recorder
+    recorder = RecordingOCP(planner.backend)
+    planner.backend = recorder
     recs = record_steps(planner, recorder)
 
     def show(k, n, row):
         if progress and (k % 20 == 0 or k == n):
             print(f"\r    {label:<17} step {k:>3}/{n}", end="", file=sys.stderr, flush=True)
 
-    log = simulate(scenario, vehicle, planner=planner, progress=show)
+    log = simulate(scenario, planner=planner, progress=show)
     if progress:
         print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
     return planner, recorder, recs, log, build_s
@@ -647,7 +656,6 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
         model = planner_name(name)
         for N in horizons:
             sc = paper_scenario(model, N, duration_s, a_y_max_g)
-            sc.check_start(vehicle.length_m, vehicle.width_m, sc.planner.y_buffer_m)
             run = {"planner": name, "model": model, "horizon": N, "a_y_max_mps2": sc.planner.a_y_max_mps2,
                    "steps": int(round(sc.duration_s / sc.planner.ts_s)), "variants": {}, "ratios": {},
                    "same_solution": {}, "rti_quality": {}}

@@ -120,42 +120,41 @@ def test_rti_variant_and_its_quality_loss(result):
 
 def test_rti_probe_measures_constraint_violation(bench):
     """The probe's violation of a deliberately broken iterate: a shooting defect and a bound."""
-    from ltplan.simulate import initial_planner_state
+    from ltplan.simulation import initial_planner_state
     from ltplan.vehicle import load_vehicle
 
     veh = load_vehicle("suv")
     sc = bench.paper_scenario("particle", 13, 1.0)
     planner = bench.make_planner("ltplan-rti", veh, sc.planner)
-    probe = planner.ocp
+    probe = planner.backend
     x = initial_planner_state(planner.model, sc)
     bounds = sc.ego_bounds(veh.width_m)
     planner.step(x, np.zeros(3), [o.at(0.0) for o in sc.obstacles], sc.road, sc.y_ref_m, sc.v_ref_mps, bounds)
-    t = probe.template
-    w = t.pack(planner._prev.states - np.eye(1, t.model.nx, t.model.ix("s")) * x[t.model.ix("s")],
-               planner._prev.inputs)
-    p = t.parameters(*[np.asarray(a) for a in (np.where(np.arange(t.model.nx) == t.model.ix("s"), 0.0, x),
-                                               np.zeros(3))],
-                     np.asarray(sc.road.kappa(planner._prev.states[:, t.model.ix("s")]), dtype=float),
-                     sc.y_ref_m, sc.v_ref_mps, planner.obstacle_parameters([o.at(0.0) for o in sc.obstacles],
-                                                                            x[t.model.ix("s")]))
+    t = planner.problem
+    ix = t.model.ix
+    s_ego = x[ix("s")]
+    w = t.pack(planner._prev.states - np.eye(1, t.nx, ix("s")) * s_ego, planner._prev.inputs)
+    p = t.parameters(planner.vehicle_p, np.where(np.arange(t.nx) == ix("s"), 0.0, x), np.zeros(3),
+                     np.asarray(sc.road.kappa(planner._prev.states[:, ix("s")]), dtype=float),
+                     sc.y_ref_m, sc.v_ref_mps, planner.obstacle_parameters([o.at(0.0) for o in sc.obstacles], s_ego))
+    x_bounds = t.variable_bounds(veh, bounds)
     _, g = probe._fg(w, p)
-    ok = probe.violation(w, np.asarray(g).ravel(), bounds)
+    ok = probe.violation(w, np.asarray(g).ravel(), x_bounds)
     assert ok["max"] < 1e-6
     bad = w.copy()
-    iy = t.stage_width * 3 + t.model.ix("y_e")  # node 3's y_e: off by 0.1 (scaled), and beyond the lane
+    iy = t.stage_width * 3 + ix("y_e")  # node 3's y_e: off by 0.1 (scaled), and beyond the lane
     bad[iy] += 0.1
     _, g_bad = probe._fg(bad, p)
-    v = probe.violation(bad, np.asarray(g_bad).ravel(), bounds)
+    v = probe.violation(bad, np.asarray(g_bad).ravel(), x_bounds)
     assert v["dynamics"] == pytest.approx(0.1, rel=0.05)
-    lbx, ubx = t.variable_bounds(bounds)
-    bad[iy] = ubx[iy] + 0.2
+    bad[iy] = x_bounds[1][iy] + 0.2
     _, g_bad = probe._fg(bad, p)
-    assert probe.violation(bad, np.asarray(g_bad).ravel(), bounds)["bounds"] == pytest.approx(0.2)
+    assert probe.violation(bad, np.asarray(g_bad).ravel(), x_bounds)["bounds"] == pytest.approx(0.2)
 
 
 def test_paper_style_ocp_solves_the_same_nlp_as_ltplan(bench):
-    """One cold solve of the same problem: Opti formulation vs PlannerOCP (primal and dual)."""
-    from ltplan.simulate import initial_planner_state
+    """One cold solve of the same problem: the Opti formulation vs the ipopt back end (primal and dual)."""
+    from ltplan.simulation import initial_planner_state
     from ltplan.vehicle import load_vehicle
 
     veh = load_vehicle("suv")
@@ -170,8 +169,8 @@ def test_paper_style_ocp_solves_the_same_nlp_as_ltplan(bench):
     b = paper.step(x, np.zeros(3), obstacles, sc.road, sc.y_ref_m, sc.v_ref_mps, bounds)
     assert a.solved.success and b.solved.success
     assert b.solved.cost == pytest.approx(a.solved.cost, rel=1e-5)
-    np.testing.assert_allclose(b.plan.inputs / ref.ocp.u_scale, a.plan.inputs / ref.ocp.u_scale, atol=1e-4)
-    # the multipliers come back in PlannerOCP's layout, so the planner's dual shift applies
+    np.testing.assert_allclose(b.plan.inputs / ref.problem.u_scale, a.plan.inputs / ref.problem.u_scale, atol=1e-4)
+    # the multipliers come back in the problem's layout, so the planner's dual shift applies
     assert paper._duals[0].shape == ref._duals[0].shape and paper._duals[1].shape == ref._duals[1].shape
     for lam_paper, lam_ref in zip(paper._duals, ref._duals):
         np.testing.assert_allclose(lam_paper, lam_ref, atol=1e-3 * (1 + np.abs(lam_ref).max()))
@@ -179,8 +178,8 @@ def test_paper_style_ocp_solves_the_same_nlp_as_ltplan(bench):
 
 def test_paper_style_bound_multipliers_map_to_lam_x(bench):
     """With the lane bound active (reference beyond it), the Opti bound rows' multipliers come back
-    as PlannerOCP's lam_x, same sign and size."""
-    from ltplan.simulate import initial_planner_state
+    as the problem's lam_x, same sign and size."""
+    from ltplan.simulation import initial_planner_state
     from ltplan.vehicle import load_vehicle
 
     veh = load_vehicle("suv")

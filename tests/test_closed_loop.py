@@ -7,7 +7,7 @@ import pytest
 
 from ltplan.closedloop import EightDofPlant, planner_state_from_plant, reference_table
 from ltplan.models import build_model
-from ltplan.ocp import Plan
+from ltplan.problem import Plan
 from ltplan.road import SegmentRoad, StraightRoad
 from ltplan.vehicle import load_vehicle
 
@@ -66,13 +66,13 @@ def test_reference_table_and_state_mapping(suv):
     states[:, model.ix("v")] = 20.0
     states[:, model.ix("psi_e")] = 0.01
     inputs = np.full((2, model.nu), 0.02)
-    ref = reference_table(states, inputs, model, suv, 0.1)
+    ref = reference_table(states, inputs, model, 0.1)
     beta = np.arctan(suv.l_r_m * np.tan(0.02) / suv.wheelbase_m)
     assert ref["chi"] == pytest.approx(0.01 + beta)
     assert ref["yaw_rate"] == pytest.approx(20.0 * np.cos(beta) * np.tan(0.02) / suv.wheelbase_m)
     x8 = np.zeros(14)
     x8[0], x8[1], x8[9] = 20.0, 20.0 * np.tan(beta), 0.01  # velocity at beta to the body
-    back = planner_state_from_plant(model, suv, x8, 20.0, 0.02)
+    back = planner_state_from_plant(model, x8, 20.0, 0.02)
     assert back[model.ix("psi_e")] == pytest.approx(0.01, abs=1e-9)
 
 
@@ -85,12 +85,12 @@ def test_closed_loop_paper_scenario_new_planner_n25(suv, tmp_path):
     from ltplan.planner import Planner
     from ltplan.runner import run_to_dir
     from ltplan.scenario import load_scenario
-    from ltplan.simulate import log_units
+    from ltplan.simulation import log_units
 
     sc = load_scenario("paper").with_planner(model="new", horizon=25, a_y_max_mps2=0.3 * 9.81)
     planner = Planner(suv, sc.planner)
     plant = EightDofPlant(suv, planner.model, sc.road)
-    out = run_to_dir(sc, suv, tmp_path, "cl", plots=False, planner=planner, plant=plant)
+    out = run_to_dir(sc, tmp_path, "cl", plots=False, planner=planner, plant=plant)
     m = plant.metrics()
     assert out.summary["outcome"] == "completed" and out.summary["non_converged_steps"] == 0
     assert not m["collision"] and min(m["min_clearance_m"]) > 0.5

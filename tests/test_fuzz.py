@@ -142,8 +142,8 @@ def test_mutated_scenario_data(data):
     if result is not None:
         assert isinstance(result, Scenario)
         assert result.planner.horizon * result.planner.ts_s <= 20.0
-        # the start check is input validation too: a valid object or an InputError
-        _outcome_is_valid_or_input_error(result.check_start, 4.8, 1.9, result.planner.y_buffer_m)
+        # the start check ran when the scenario was made (an InputError otherwise): it holds
+        result.check_start()
 
 
 @FUZZ_FILES
@@ -232,10 +232,10 @@ def test_fuzz_regression_huge_obstacle_position():
     data["obstacle"][1]["s0_m"] = 4e302
     with pytest.raises(InputError, match=r"obstacle\[1\]\.s0_m = 4e\+302: is implausibly large"):
         parse_scenario(data, "fuzz.toml")
-    # the start check itself does not overflow either (a Scenario built in code)
+    # the start check itself does not overflow either (a Scenario built in code checks its start)
     sc = parse_scenario(SCENARIO_DATA["paper"], "paper.toml")
     far = dataclasses.replace(sc.obstacles[1], s0_m=4e302)
-    dataclasses.replace(sc, obstacles=(sc.obstacles[0], far)).check_start(4.8, 1.9, 0.15)
+    dataclasses.replace(sc, obstacles=(sc.obstacles[0], far)).check_start()
 
 
 def test_fuzz_regression_tyre_file_name_too_long():

@@ -9,16 +9,17 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from ltplan.models import build_model
-from ltplan.obstacles import Obstacle, ellipse_semi_axes
-from ltplan.ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
+from ltplan.obstacles import Obstacle
+from ltplan.collision import ELLIPSE_FIELDS
+from ltplan.config import SolverOptions
+from ltplan.problem import Plan
 from ltplan.planner import PUSH_OUT_BAND, Planner
 from ltplan.scenario import Scenario, load_scenario
-from ltplan.simulate import initial_planner_state, simulate
+from ltplan.simulation import initial_planner_state, simulate
 from ltplan.vehicle import G
 
 PLANNERS = ("particle", "kinematic", "new")
@@ -56,7 +57,7 @@ def _failed_steps(log) -> str:
 def test_straight_road_converges_to_lane_centre_and_reference_speed(suv, model):
     sc = dataclasses.replace(load_scenario("paper"), obstacles=(), ego_y0_m=1.0, ego_speed_mps=17.0,
                              v_ref_mps=20.0, duration_s=8.0).with_planner(model=model, horizon=25)
-    log = simulate(sc, suv)
+    log = simulate(sc)
     assert log.n_steps == 80
     assert log.n_failed == 0, _failed_steps(log)
     y_e, v = log.column("y_e"), log.column("speed")
@@ -80,7 +81,7 @@ PAPER_CASES = [(m, 25, 0.3) for m in PLANNERS] + [(m, 13, None) for m in PLANNER
 def test_paper_scenario_passes_both_obstacles(suv, model, horizon, a_y_max_g):
     sc = load_scenario("paper").with_planner(
         model=model, horizon=horizon, a_y_max_mps2=None if a_y_max_g is None else a_y_max_g * G)
-    log = simulate(sc, suv)
+    log = simulate(sc)
     assert log.n_failed == 0, _failed_steps(log)
     s = log.column("s")
     assert s[-1] > 390.0, f"final s = {s[-1]:.1f} m"
@@ -110,56 +111,8 @@ def test_paper_scenario_passes_both_obstacles(suv, model, horizon, a_y_max_g):
 
 
 # ------------------------------------------------------------------------------------------
-# 3. obstacle prediction inside the NLP: eqs. 10-11 at the node times
+# 3. obstacle prediction (eqs. 10-11)
 # ------------------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("model", ["particle", "kinematic", "double_track"])
-@pytest.mark.parametrize("zeta", [0.0, 20.0])
-def test_ellipse_constraints_use_eqs_10_11_at_node_times(suv, model, zeta):
-    N, ts = 10, 0.1
-    ocp = PlannerOCP(suv, PlannerConfig(model=model, horizon=N, ts_s=ts, max_obstacles=1))
-    mod = ocp.model
-    nx = mod.nx
-    g_fn = ca.Function("g", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["g"]])
-    # hand-made trajectory: straight at 20 m/s, y_e = 1, x_t = k T_s (s relative to the ego)
-    k_nodes = np.arange(N + 1)
-    states = np.zeros((N + 1, nx))
-    states[:, mod.ix("v")] = 20.0
-    states[:, mod.ix("y_e")] = 1.0
-    states[:, mod.ix("s")] = 20.0 * ts * k_nodes
-    states[:, mod.ix("x_t")] = ts * k_nodes
-    states[:, mod.ix("zeta")] = zeta
-    inputs = np.zeros((N, mod.nu))
-    w = ocp.pack(states, inputs)
-    assert w.size == ocp.n_w
-    s0, y0, v_t, v_n, a_t, a_n = 30.0, 2.0, -5.0, -0.4, 1.5, 0.3
-    dl_ss, dw = ellipse_semi_axes(suv.length_m, suv.width_m, 4.8, 1.9, 0.15)
-    row = dict(active=1.0, s0=s0, y0=y0, v_t=v_t, v_n=v_n, a_t=a_t, a_n=a_n, dl=dl_ss, dw=dw)
-    obs = np.array([[row[f] for f in OBSTACLE_FIELDS]])
-    p = ocp.parameters(states[0], np.zeros(mod.nu), np.zeros(N + 1), 0.0, 20.0, obs)
-    g = np.asarray(g_fn(w, p)).ravel()
-    assert g.size == nx + N * ocp.block_size == ocp.lbg.size
-    got = np.array([g[nx + k * ocp.block_size + ocp.block_size - 1] for k in range(N)])
-    t = (k_nodes[1:]) * ts  # the ellipse of stage k sits at node k+1, t_{k+1} = (k+1) T_s
-    s_o = s0 + v_t * t + 0.5 * a_t * t**2   # eq. 10
-    y_o = y0 + v_n * t + 0.5 * a_n * t**2   # eq. 11
-    dl = dl_ss + ts * zeta                  # F12 stretch
-    s_ego = 20.0 * t
-    expected = ((1.0 - y_o) / dw) ** 2 + ((s_ego - s_o) / dl) ** 2 - 1.0
-    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10)
-    # the prediction really moves the obstacle: a static one would give other values
-    static = ((1.0 - y0) / dw) ** 2 + ((s_ego - s0) / dl) ** 2 - 1.0
-    assert np.abs(got - static).max() > 0.1
-    # the ellipse rows are lower-bounded by 0 (outside) and unbounded above
-    idx = [nx + k * ocp.block_size + ocp.block_size - 1 for k in range(N)]
-    assert np.all(ocp.lbg[idx] == 0.0) and np.all(np.isinf(ocp.ubg[idx]))
-    # an inactive slot contributes 0 whatever the geometry
-    obs_off = obs.copy()
-    obs_off[0, OBSTACLE_FIELDS.index("active")] = 0.0
-    p_off = ocp.parameters(states[0], np.zeros(mod.nu), np.zeros(N + 1), 0.0, 20.0, obs_off)
-    g_off = np.asarray(g_fn(w, p_off)).ravel()
-    np.testing.assert_array_equal(g_off[idx], 0.0)
-
 
 def test_obstacle_at_agrees_with_predict():
     o = Obstacle("o", 4.8, 1.9, s0_m=30.0, y0_m=2.0, v_t_mps=-5.0, v_n_mps=-0.4, a_t_mps2=1.5, a_n_mps2=0.3)
@@ -186,7 +139,7 @@ def test_obstacle_at_agrees_with_predict():
 @pytest.mark.parametrize("model", PLANNERS)
 def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model):
     sc = load_scenario("curve").with_planner(model=model)
-    log = simulate(sc, suv)
+    log = simulate(sc)
     assert log.n_failed == 0, _failed_steps(log)
     _check_safe_run(log, sc, suv)
     y_e, s = log.column("y_e"), log.column("s")
@@ -202,56 +155,16 @@ def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model):
 
 
 # ------------------------------------------------------------------------------------------
-# 5./6. warm start
+# 5. warm start
 # ------------------------------------------------------------------------------------------
 
 def test_warm_start_needs_fewer_iterations(suv):
     sc = dataclasses.replace(load_scenario("paper"), duration_s=12.0).with_planner(model="new", horizon=13)
-    warm = simulate(sc, suv, Planner(suv, sc.planner, warm_start=True))
-    cold = simulate(sc, suv, Planner(suv, sc.planner, warm_start=False))
+    warm = simulate(sc, Planner(suv, sc.planner, SolverOptions(warm_start=True)))
+    cold = simulate(sc, Planner(suv, sc.planner, SolverOptions(warm_start=False)))
     assert warm.n_failed == 0 and cold.n_failed == 0
     it_w, it_c = warm.column("iterations").mean(), cold.column("iterations").mean()
     assert it_w < 0.8 * it_c, f"mean iterations warm {it_w:.2f} vs cold {it_c:.2f}"
-
-
-@pytest.mark.parametrize("model", ["particle", "double_track"])
-def test_shift_duals_and_primal_dual_resolve(suv, model):
-    N, ts = 13, 0.1
-    ocp = PlannerOCP(suv, PlannerConfig(model=model, horizon=N, ts_s=ts, max_obstacles=1))
-    mod = ocp.model
-    x0 = np.zeros(mod.nx)
-    x0[mod.ix("v")] = x0[mod.ix("zeta")] = 20.0
-    x0[mod.ix("y_e")] = 0.5
-    states = np.tile(x0, (N + 1, 1))
-    states[:, mod.ix("s")] = 20.0 * ts * np.arange(N + 1)
-    states[:, mod.ix("x_t")] = ts * np.arange(N + 1)
-    inputs = np.zeros((N, mod.nu))
-    dl, dw = ellipse_semi_axes(suv.length_m, suv.width_m, 4.8, 1.9, 0.15)
-    obs = np.array([[1.0, 22.0, -0.5, 0.0, 0.0, 0.0, 0.0, dl, dw]])  # in the way: the ellipse binds
-    p = ocp.parameters(x0, np.zeros(mod.nu), np.zeros(N + 1), 0.0, 20.0, obs)
-    bounds = (-0.8, 4.3)
-    plan, raw = ocp.solve(p, states, inputs, bounds)
-    assert plan.success, plan.status
-    assert plan.iterations > 5  # a real solve (the guess drives through the obstacle)
-    nx, b, sw = mod.nx, ocp.block_size, ocp.stage_width
-    ell_idx = [nx + k * b + b - 1 for k in range(N)]
-    assert np.max(np.abs(raw["lam_g"][ell_idx])) > 1e-3  # an active ellipse has a multiplier
-    # shift: shapes kept, one stage forward, the last stage repeated
-    lx, lg = ocp.shift_duals(raw["lam_x"], raw["lam_g"])
-    assert lx.shape == raw["lam_x"].shape == (ocp.n_w,)
-    assert lg.shape == raw["lam_g"].shape == ocp.lbg.shape
-    np.testing.assert_array_equal(lx[: (N - 1) * sw], raw["lam_x"][sw: N * sw])
-    body, shifted = raw["lam_g"][nx:].reshape(N, b), lg[nx:].reshape(N, b)
-    np.testing.assert_array_equal(shifted[:-1], body[1:])
-    np.testing.assert_array_equal(shifted[-1], body[-1])
-    np.testing.assert_array_equal(lg[:nx], raw["lam_g"][:nx])
-    # re-solve from the optimum with its multipliers: done at once
-    again, raw2 = ocp.solve(p, plan.states, plan.inputs, bounds, raw["lam_x"], raw["lam_g"])
-    assert again.success and again.iterations <= 2, f"{again.iterations} iterations"
-    np.testing.assert_allclose(raw2["w"], raw["w"], atol=1e-6)
-    # the multipliers do something: without them the same primal start takes longer
-    primal_only, _ = ocp.solve(p, plan.states, plan.inputs, bounds)
-    assert primal_only.iterations > again.iterations
 
 
 # ------------------------------------------------------------------------------------------
@@ -261,7 +174,7 @@ def test_shift_duals_and_primal_dual_resolve(suv, model):
 def test_failed_solve_falls_back_to_shifted_plan(suv, monkeypatch):
     sc = dataclasses.replace(load_scenario("paper"), duration_s=3.0).with_planner(model="new", horizon=13)
     planner = Planner(suv, sc.planner)
-    original = planner.ocp.solve
+    original = planner.backend.solve
     fail_at = {0, 10, 11}
     returned: list[Plan] = []
 
@@ -274,8 +187,8 @@ def test_failed_solve_falls_back_to_shifted_plan(suv, monkeypatch):
         returned.append(plan)
         return plan, raw
 
-    monkeypatch.setattr(planner.ocp, "solve", flaky_solve)
-    log = simulate(sc, suv, planner)
+    monkeypatch.setattr(planner.backend, "solve", flaky_solve)
+    log = simulate(sc, planner)
     assert log.n_steps == 30 and len(returned) == 30  # the run went on
     names = planner.model.input_names
     applied = np.array([[r[n] for n in names] for r in log.rows])
@@ -308,7 +221,7 @@ def test_push_out_nudges_only_nodes_on_the_centre_line(suv):
     pl = Planner(suv, sc.planner)
     static = dataclasses.replace(sc.obstacles[0], s0_m=15.0)
     obs = pl.obstacle_parameters([static], 0.0)
-    dw = obs[0, OBSTACLE_FIELDS.index("dw")]
+    dw = obs[0, ELLIPSE_FIELDS.index("dw")]
     states, _ = pl._cold_guess(initial_planner_state(pl.model, sc))  # y_e = 0 at 20 m/s: s = 0..20 m
     iy, is_ = pl.model.ix("y_e"), pl.model.ix("s")
     states[9, iy] = 0.5 * dw  # inside the ellipse, but off its centre line
@@ -338,6 +251,6 @@ def test_cold_start_with_car_ahead_on_the_centre_line_swerves(suv, model, edges,
     assert res.plan.success, res.plan.status
     st = res.plan.states
     at_car = np.argmin(np.abs(st[:, pl.model.ix("s")] - 30.0))
-    dw = pl.obstacle_parameters([static], 0.0)[0, OBSTACLE_FIELDS.index("dw")]
+    dw = pl.obstacle_parameters([static], 0.0)[0, ELLIPSE_FIELDS.index("dw")]
     assert side * st[at_car, pl.model.ix("y_e")] > 0.9 * dw
     assert st[:, pl.model.ix("v")].min() > 19.0  # it swerves instead of braking

@@ -32,11 +32,12 @@ import ltplan
 from ltplan.cli import main
 from ltplan.csvlog import read_csv
 from ltplan.models.eight_dof import initial_state
-from ltplan.ocp import Plan
+from ltplan.problem import Plan
+from ltplan.solvers.ipopt import ipopt_options
 from ltplan.planner import FALLBACK_EMERGENCY, FALLBACK_NONE, FALLBACK_SHIFTED, Planner
 from ltplan.runner import summarise
 from ltplan.scenario import load_scenario, parse_scenario, scenario_path
-from ltplan.simulate import OwnModelPlant, simulate
+from ltplan.simulation import OwnModelPlant, simulate
 from ltplan.tires import preset_tyre_path
 from ltplan.vehicle import G, preset_path
 
@@ -161,7 +162,7 @@ BAD_INPUT = [
     ("sc-horizon-absurd", ["run", "FILE"], _scenario("ts_s = 0.1", "ts_s = 0.9"),
      ["sc.toml", "planner.horizon = 25", "absurdly long"]),
     ("sc-horizon-huge", ["run", "FILE"], _scenario("horizon = 25", "horizon = 100000"),
-     ["sc.toml", "planner.horizon = 100000", "must be <= 200"]),
+     ["sc.toml", "planner.horizon = 100000", "must be an integer from 1 to 200"]),
     ("sc-ts-0", ["run", "FILE"], _scenario("ts_s = 0.1", "ts_s = 0.0"),
      ["sc.toml", "planner.ts_s = 0", "must be positive"]),
     ("sc-unknown-planner", ["run", "FILE"], _scenario('model = "new"', 'model = "quantum"'),
@@ -212,20 +213,20 @@ def _straight(model: str, duration: float = 3.0, **changes):
 
 
 def test_each_step_has_a_cpu_time_limit(suv):
-    sc = _straight("particle").with_planner(max_cpu_time_s=0.25)
-    assert Planner(suv, sc.planner).ocp.ipopt_options()["max_cpu_time"] == 0.25
+    sc = _straight("particle").with_solver(max_cpu_time_s=0.25)
+    assert ipopt_options(Planner(suv, sc.planner, sc.solver).options)["max_cpu_time"] == 0.25
 
 
 def test_failure_chain_shifted_then_emergency_then_recovery(suv, monkeypatch):
     sc = _straight("particle", duration=3.0)
     planner = Planner(suv, sc.planner, max_fallback_steps=3)
-    original = planner.ocp.solve
+    original = planner.backend.solve
     calls: list[dict] = []
 
     def failing(*args, **kwargs):
         k = len(calls)
-        lam_x = args[4] if len(args) > 4 else kwargs.get("lam_x")
-        calls.append({"duals": lam_x is not None, "prev": planner._prev is not None})
+        duals = args[4] if len(args) > 4 else kwargs.get("duals")
+        calls.append({"duals": duals is not None, "prev": planner._prev is not None})
         if k == 5:
             raise RuntimeError("Error in Function::call for 'planner' [IpoptInterface] at .../casadi")
         plan, raw = original(*args, **kwargs)
@@ -237,8 +238,8 @@ def test_failure_chain_shifted_then_emergency_then_recovery(suv, monkeypatch):
             return Plan(False, status, 200, 0.2, math.nan, plan.states + 3.0, plan.inputs * 0 + 0.7), raw
         return plan, raw
 
-    monkeypatch.setattr(planner.ocp, "solve", failing)
-    log = simulate(sc, suv, planner)
+    monkeypatch.setattr(planner.backend, "solve", failing)
+    log = simulate(sc, planner)
     assert log.n_steps == 30 and len(calls) == 30
     codes = log.column("fallback").astype(int).tolist()
     # failures at steps 5-10: three shifted plans, then the emergency plan while they go on
@@ -270,9 +271,9 @@ def test_failure_chain_shifted_then_emergency_then_recovery(suv, monkeypatch):
 
 def test_real_ipopt_iteration_limit_falls_back(suv):
     """An iteration limit IPOPT really hits (max_iter = 1 from a cold start off the lane)."""
-    sc = _straight("particle", duration=0.5, ego_y0_m=1.0).with_planner(max_iter=1)
-    planner = Planner(suv, sc.planner, max_fallback_steps=2)
-    log = simulate(sc, suv, planner)
+    sc = _straight("particle", duration=0.5, ego_y0_m=1.0).with_solver(max_iter=1)
+    planner = Planner(suv, sc.planner, sc.solver, max_fallback_steps=2)
+    log = simulate(sc, planner)
     assert "Maximum_Iterations_Exceeded" in log.rows[0]["status"]
     assert log.column("fallback").astype(int).tolist()[:4] == [1, 1, 2, 2]
     assert np.all(np.isfinite(log.column("s")))
@@ -281,7 +282,7 @@ def test_real_ipopt_iteration_limit_falls_back(suv):
 def _always_failing(planner: Planner, monkeypatch) -> None:
     def fail(*args, **kwargs):
         raise RuntimeError("IPOPT: Invalid_Number_Detected")
-    monkeypatch.setattr(planner.ocp, "solve", fail)
+    monkeypatch.setattr(planner.backend, "solve", fail)
 
 
 @pytest.mark.parametrize("model", PLANNERS)
@@ -289,7 +290,7 @@ def test_emergency_plan_brakes_to_a_stop_holding_the_lane(suv, monkeypatch, mode
     sc = _straight(model, duration=6.0, ego_y0_m=1.0)
     planner = Planner(suv, sc.planner, max_fallback_steps=0)
     _always_failing(planner, monkeypatch)
-    log = simulate(sc, suv, planner)
+    log = simulate(sc, planner)
     assert np.all(log.column("fallback") == FALLBACK_EMERGENCY)
     assert log.outcome == "stopped: no collision-free plan"
     v, y_e = log.column("speed"), log.column("y_e")
@@ -334,7 +335,7 @@ def _check_stopped_before_wall(rows_s, rows_v, clearances, outcome):
 def test_blocked_road_reference_planners_stop(suv, model):
     sc = parse_scenario(tomllib.loads(WALL_TEXT), "wall.toml").with_planner(model=model)
     planner = Planner(suv, sc.planner)
-    log = simulate(sc, suv, planner)
+    log = simulate(sc, planner)
     assert log.n_steps < 200  # stopped early
     clear = [log.column(f"clearance_{j}").min() for j in range(3)]
     _check_stopped_before_wall(log.column("s"), log.column("speed"), clear, log.outcome)
@@ -398,7 +399,7 @@ def test_numerical_failure_stops_the_run_naming_the_step(suv, tmp_path):
     sc = _straight("particle", duration=2.0)
     planner = Planner(suv, sc.planner)
     plant = _NaNPlant(planner.model, sc.planner.ts_s, bad=4)
-    log = simulate(sc, suv, planner, plant=plant)
+    log = simulate(sc, planner, plant=plant)
     assert log.n_steps == 5 and plant.calls == 5
     assert log.outcome == "numerical failure at step 4"
     assert "non-finite state" in log.rows[4]["status"]

@@ -13,7 +13,7 @@ from ltplan.errors import InputError
 from ltplan.road import SegmentRoad, SplineRoad, StraightRoad
 from ltplan.runner import run_to_dir
 from ltplan.scenario import load_scenario, scenario_path
-from ltplan.simulate import simulate
+from ltplan.simulation import simulate
 from ltplan.vehicle import G
 
 PAPER_TEXT = scenario_path("paper").read_text(encoding="utf-8")
@@ -33,7 +33,7 @@ def test_paper_scenario_has_the_experiments_numbers(suv):
     assert (sc.y_right_edge_m, sc.y_left_edge_m, sc.y_ref_m) == (-1.75, 5.25, 0.0)
     assert (sc.ego_s0_m, sc.ego_y0_m, sc.ego_speed_mps, sc.v_ref_mps) == (0.0, 0.0, 20.0, 20.0)
     assert sc.duration_s == pytest.approx(20.0)
-    assert sc.vehicle == "suv" and sc.cg_height_factor == 1.0
+    assert sc.vehicle.name == "suv" and sc.vehicle_spec == "suv" and sc.cg_height_factor == 1.0
     assert sc.planner.ts_s == pytest.approx(0.1)
     assert sc.planner.y_buffer_m == pytest.approx(0.15)
     assert len(sc.obstacles) == 2
@@ -45,7 +45,7 @@ def test_paper_scenario_has_the_experiments_numbers(suv):
     # the ego (4.8 m x 1.9 m SUV) keeps half its width inside the edges (8j)
     assert (suv.length_m, suv.width_m) == (4.8, 1.9)
     assert sc.ego_bounds(suv.width_m) == pytest.approx((-1.75 + 0.95, 5.25 - 0.95))
-    sc.check_start(suv.length_m, suv.width_m, sc.planner.y_buffer_m)
+    sc.check_start()
 
 
 def test_curve_scenario_loads(suv):
@@ -58,7 +58,7 @@ def test_curve_scenario_loads(suv):
     assert sc.ego_speed_mps == 20.0 and sc.v_ref_mps == 20.0
     (car,) = sc.obstacles
     assert (car.s0_m, car.y0_m, car.v_t_mps) == (160.0, 0.0, 0.0)
-    sc.check_start(suv.length_m, suv.width_m, sc.planner.y_buffer_m)
+    sc.check_start()
 
 
 def test_planner_has_one_obstacle_slot_per_obstacle(suv, tmp_path):
@@ -70,7 +70,7 @@ def test_planner_has_one_obstacle_slot_per_obstacle(suv, tmp_path):
     path.write_text(text, encoding="utf-8")
     sc = load_scenario(path)
     assert sc.obstacles == () and sc.planner.max_obstacles == 0
-    log = simulate(sc.with_planner(model="kinematic", horizon=10), suv)  # an NLP without ellipse rows
+    log = simulate(sc.with_planner(model="kinematic", horizon=10))  # an NLP without ellipse rows
     assert log.n_steps == 3 and log.n_failed == 0
 
 
@@ -100,7 +100,7 @@ def _sub(pattern: str, repl: str):
 EGO_Y0 = r"^y0_m = 0\.0(?=\nspeed_mps)"          # the ego's y0 (not an obstacle's)
 STATIC_S0 = r"^s0_m = 180\.0"
 
-# (id, mutation, expected fragments, raised by check_start)
+# (id, mutation, expected fragments, raised by the start check: a scenario checks its start when made)
 BAD_FILES = [
     ("typo-ego-speed", _sub(r"^speed_mps = 20\.0", "sped_mps = 20.0"),
      ["ego.sped_mps", "unknown key", "did you mean 'speed_mps'"], False),
@@ -127,7 +127,7 @@ BAD_FILES = [
     ("horizon-0", _sub(r"^horizon = 25", "horizon = 0"),
      ["planner.horizon = 0", "must be >= 1"], False),
     ("horizon-500", _sub(r"^horizon = 25", "horizon = 500"),
-     ["planner.horizon = 500", "must be <= 200"], False),
+     ["planner.horizon = 500", "must be an integer from 1 to 200"], False),
     ("ts-0", _sub(r"^ts_s = 0\.1", "ts_s = 0.0"),
      ["planner.ts_s = 0", "must be positive"], False),
     ("left-below-right", _sub(r"^left_edge_m = 5\.25", "left_edge_m = -3.0"),
@@ -158,13 +158,10 @@ BAD_FILES = [
 def test_bad_scenario_file(tmp_path, suv, mutate, fragments, at_start):
     path = tmp_path / "bad_scenario.toml"
     path.write_text(mutate(PAPER_TEXT), encoding="utf-8")
-    if at_start:
-        sc = load_scenario(path)  # parses; the start check rejects it
-        with pytest.raises(InputError) as info:
-            sc.check_start(suv.length_m, suv.width_m, sc.planner.y_buffer_m)
-    else:
-        with pytest.raises(InputError) as info:
-            load_scenario(path)
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    if at_start:  # the start check's message: the file's field after a valid parse
+        assert "outside the road" in info.value.message or "overlaps" in info.value.message
     msg = info.value.message
     assert msg.startswith("bad_scenario.toml: "), msg
     for fragment in fragments:
@@ -180,17 +177,15 @@ def test_unmutated_paper_text_loads(tmp_path):
     assert sc.source == "good.toml" and len(sc.obstacles) == 2
 
 
-def test_run_to_dir_checks_the_start_before_writing(tmp_path, suv):
+def test_a_scenario_made_in_code_checks_its_start(suv):
+    """No Scenario with an impossible start exists, so nothing can be run or written from one."""
     sc = load_scenario("paper")
-    bad = dataclasses.replace(sc, ego_y0_m=6.0)
-    out = tmp_path / "out"
     with pytest.raises(InputError, match="outside the road"):
-        run_to_dir(bad, suv, out)
-    assert not out.exists() or not any(out.iterdir())
-    bad = dataclasses.replace(sc, obstacles=(dataclasses.replace(sc.obstacles[0], s0_m=3.0),))
+        dataclasses.replace(sc, ego_y0_m=6.0)
     with pytest.raises(InputError, match="overlaps the ego's start"):
-        run_to_dir(bad, suv, out)
-    assert not out.exists() or not any(out.iterdir())
+        dataclasses.replace(sc, obstacles=(dataclasses.replace(sc.obstacles[0], s0_m=3.0),))
+    with pytest.raises(InputError, match="narrower than the vehicle"):
+        dataclasses.replace(sc, y_right_edge_m=-0.9, y_left_edge_m=0.9, ego_y0_m=0.0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -242,8 +237,8 @@ def test_spline_road_scenario_loads_and_runs(tmp_path, suv):
     assert sc.road.length_m == pytest.approx(484.0047, abs=0.05)
     assert sc.road.kappa_max_abs == pytest.approx(15.0 / 80.0**2, rel=0.15)
     assert sc.road.point(0.0)[0] == pytest.approx(0.0, abs=1e-6)
-    sc.check_start(suv.length_m, suv.width_m, sc.planner.y_buffer_m)
-    log = simulate(sc, suv)
+    sc.check_start()
+    log = simulate(sc)
     assert log.n_steps == 15
     assert log.n_failed == 0, f"{log.n_failed} non-converged steps"
     s = log.column("s")

@@ -491,17 +491,20 @@ def _scenario_from_args(args: argparse.Namespace):
     if args.planner is not None:
         changes["model"] = planner_name(args.planner, "", "--planner")
     if args.horizon is not None:
-        if not 1 <= args.horizon <= 200:
-            raise InputError("", "--horizon", "must be an integer from 1 to 200", args.horizon)
         changes["horizon"] = args.horizon
     if args.a_y_max_g is not None:
         changes["a_y_max_mps2"] = check_open_range("--a-y-max-g", args.a_y_max_g, 0.0, 2.0) * 9.81
     if changes:
-        scenario = scenario.with_planner(**changes)
-    if args.vehicle is not None:
-        scenario = dataclasses.replace(scenario, vehicle=args.vehicle)
-    if args.cg_factor is not None:
-        scenario = dataclasses.replace(scenario, cg_height_factor=check_positive("--cg-factor", args.cg_factor))
+        try:
+            scenario = scenario.with_planner(**changes)
+        except InputError as exc:  # PlannerConfig's own check, named as the option
+            raise InputError("", f"--{exc.field.replace('_', '-')}", exc.reason, exc.value) from None
+    if args.vehicle is not None or args.cg_factor is not None:
+        cg = scenario.cg_height_factor if args.cg_factor is None else args.cg_factor
+        spec = scenario.vehicle_spec if args.vehicle is None else args.vehicle
+        scenario = dataclasses.replace(scenario, vehicle=load_vehicle_option(spec, cg), vehicle_spec=spec,
+                                       cg_height_factor=cg)
+    scenario = scenario.with_solver(solver=args.solver, codegen=args.codegen)
     if args.duration is not None:
         scenario = dataclasses.replace(scenario, duration_s=check_open_range("--duration", args.duration, 0.0, 600.0))
     return scenario
@@ -511,9 +514,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_label, run_to_dir
 
     scenario = _scenario_from_args(args)
-    vehicle = load_vehicle_option(scenario.vehicle, scenario.cg_height_factor)
-    cfg = scenario.planner
-    scenario.check_start(vehicle.length_m, vehicle.width_m, cfg.y_buffer_m)
+    vehicle, cfg = scenario.vehicle, scenario.planner
     out = make_out_dir(args.out)
     label = run_label(scenario, vehicle)
     print(f"Scenario {scenario.name}: {scenario.description}")
@@ -524,7 +525,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from .planner import Planner
 
-    planner = Planner(vehicle, cfg, codegen=args.codegen, solver=args.solver)
+    planner = Planner(vehicle, cfg, scenario.solver)
     plant = None
     if args.plant == "8dof":
         from .closedloop import EightDofPlant
@@ -533,7 +534,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         label += "_closed_loop"
     print(f"done in {time.perf_counter() - t0:.1f} s", flush=True)
     progress = _progress_printer("  ")
-    result = run_to_dir(scenario, vehicle, out, label, progress=progress, plots=not args.no_plots, planner=planner,
+    result = run_to_dir(scenario, out, label, progress=progress, plots=not args.no_plots, planner=planner,
                         plant=plant)
     sm = result.summary
     if sys.stdout.isatty():

@@ -1,6 +1,6 @@
 """Closed loop (the paper's Fig. 1 hierarchy): planner -> tracking controller -> 8-DOF vehicle.
 
-:class:`EightDofPlant` is a plant for :func:`ltplan.simulate.simulate`. Between two planner
+:class:`EightDofPlant` is a plant for :func:`ltplan.simulation.simulate`. Between two planner
 steps (0.1 s) it runs the tracking controller (:mod:`ltplan.tracking`) every 0.05 s on the
 8-DOF model's measured state, applies its steering angle and its drive force as wheel torques
 (split by static axle load), integrates the 8-DOF model (CVODES), and hands the planner the
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .models import VehicleModel, build_model
+from .models import VehicleModel, build_model, planner_traits
 from .models.eight_dof import initial_state
 from .obstacles import Obstacle, footprint, rectangle_clearance
 from .road import Road
@@ -37,53 +37,24 @@ PLANT_UNITS = {
 
 
 def reference_table(plan_states: np.ndarray, plan_inputs: np.ndarray, model: VehicleModel,
-                    vehicle: VehicleParams, ts: float) -> dict[str, np.ndarray]:
-    """The planner's reference at its nodes: times, y_e, course angle, yaw rate, speed.
+                    ts: float) -> dict[str, np.ndarray]:
+    """The planner's reference at its nodes: times, y_e, course angle, yaw rate, speed, s.
 
-    Course angle ``chi`` is the direction of travel relative to the road: the particle model's
-    ``psi_e``; for the kinematic model ``psi_e + beta``; for the double track
-    ``psi_e + atan(v_y / v_x)``. Input-defined quantities (particle and kinematic yaw rate) are
-    held over their interval.
+    Course angle ``chi`` (direction of travel relative to the road) and yaw rate come from the
+    planner model's traits (:meth:`~ltplan.models.traits.PlannerTraits.reference`: psi_e plus the
+    model's slip angle beta, and its yaw-rate output; inputs held over their interval).
     """
-    n = plan_states.shape[0]
-    t = np.arange(n) * ts
     ix = model.ix
-    y = plan_states[:, ix("y_e")]
-    v = plan_states[:, ix("v")]
-    u = np.vstack([plan_inputs, plan_inputs[-1:]])
-    if model.name == "particle":
-        chi = plan_states[:, ix("psi_e")]
-        r = u[:, 0]
-    elif model.name == "kinematic":
-        beta = np.arctan(vehicle.l_r_m * np.tan(u[:, 0]) / vehicle.wheelbase_m)
-        chi = plan_states[:, ix("psi_e")] + beta
-        r = v * np.cos(beta) * np.tan(u[:, 0]) / vehicle.wheelbase_m
-    else:
-        chi = plan_states[:, ix("psi_e")] + np.arctan2(plan_states[:, ix("v_y")], v)
-        r = plan_states[:, ix("r")]
-    return {"t": t, "y_e": y, "chi": chi, "yaw_rate": r, "speed": v, "s": plan_states[:, ix("s")]}
+    ref = planner_traits(model.name).reference(plan_states, plan_inputs, model)
+    return {"t": np.arange(plan_states.shape[0]) * ts, "y_e": plan_states[:, ix("y_e")], "chi": ref["chi"],
+            "yaw_rate": ref["yaw_rate"], "speed": plan_states[:, ix("v")], "s": plan_states[:, ix("s")]}
 
 
-def planner_state_from_plant(model: VehicleModel, vehicle: VehicleParams, x8: np.ndarray, zeta: float,
-                             delta: float) -> np.ndarray:
-    """The planner-model state that corresponds to the 8-DOF state ``x8`` (x_t = 0)."""
-    u, v, r, psi_e, y_e, s = x8[0], x8[1], x8[2], x8[9], x8[10], x8[11]
-    x = np.zeros(model.nx)
-    speed = math.hypot(u, v)
-    if model.name == "double_track":
-        x[model.ix("v")], x[model.ix("v_y")], x[model.ix("r")] = u, v, r
-        x[model.ix("psi_e")] = psi_e
-    else:
-        x[model.ix("v")] = speed
-        course = psi_e + math.atan2(v, u)
-        if model.name == "particle":
-            x[model.ix("psi_e")] = course
-        else:  # the kinematic model's heading: its velocity is at beta(delta) to the body
-            beta = math.atan(vehicle.l_r_m * math.tan(delta) / vehicle.wheelbase_m)
-            x[model.ix("psi_e")] = course - beta
-    x[model.ix("y_e")], x[model.ix("s")] = y_e, s
-    x[model.ix("zeta")] = zeta
-    return x
+def planner_state_from_plant(model: VehicleModel, x8: np.ndarray, zeta: float, delta: float) -> np.ndarray:
+    """The planner-model state that corresponds to the 8-DOF state ``x8`` (x_t = 0), by the
+    model's traits (:meth:`~ltplan.models.traits.PlannerTraits.from_eight_dof`)."""
+    named = {"u": x8[0], "v": x8[1], "r": x8[2], "psi_e": x8[9], "y_e": x8[10], "s": x8[11]}
+    return planner_traits(model.name).from_eight_dof(named, zeta, delta, model)
 
 
 @dataclass
@@ -101,7 +72,7 @@ class TraceRow:
 
 
 class EightDofPlant:
-    """8-DOF vehicle driven by the tracking NMPC; a plant for :func:`ltplan.simulate.simulate`."""
+    """8-DOF vehicle driven by the tracking NMPC; a plant for :func:`ltplan.simulation.simulate`."""
 
     def __init__(self, vehicle: VehicleParams, planner_model: VehicleModel, road: Road,
                  tracking: TrackingConfig | None = None, rtol: float = 1e-6):
@@ -138,7 +109,7 @@ class EightDofPlant:
         ``t``; return the measured state as a planner state. The logged columns are the values
         at ``t`` (the 8-DOF state and the first tracking command of the interval)."""
         veh, cfg = self.vehicle, self.tracker.config
-        ref = reference_table(plan.states, plan.inputs, self.model, veh, dt)
+        ref = reference_table(plan.states, plan.inputs, self.model, dt)
         n_sub = max(1, int(round(dt / self.ts)))
         nodes = np.arange(cfg.horizon + 1) * self.ts
         wheels = ("fl", "fr", "rl", "rr")
@@ -180,7 +151,7 @@ class EightDofPlant:
             if not np.all(np.isfinite(self.x8)):
                 raise FloatingPointError(f"8-DOF state became non-finite at t = {t_i + self.ts:.2f} s")
         zeta = float(plan.states[min(1, len(plan.states) - 1), self.model.ix("zeta")])
-        return planner_state_from_plant(self.model, veh, self.x8, zeta, self.u_cmd[0])
+        return planner_state_from_plant(self.model, self.x8, zeta, self.u_cmd[0])
 
     def row(self) -> dict:
         """The plant's columns for the step just taken (see :data:`PLANT_UNITS`)."""

@@ -21,7 +21,27 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Obstacle", "ellipse_semi_axes", "footprint", "rectangle_clearance"]
+__all__ = ["Obstacle", "ellipse_semi_axes", "ellipse_value", "footprint", "predict_centre", "rectangle_clearance"]
+
+
+def predict_centre(s0, y0, v_t, v_n, a_t, a_n, t):
+    """Predicted centre ``(s, y)`` [m] at time ``t`` [s] (paper eqs. 10-11).
+
+    ``s = s0 + v_t t + a_t t^2 / 2`` and ``y = y0 + v_n t + a_n t^2 / 2``. Only arithmetic is
+    used, so every argument may be a float, a numpy array or a casadi SX/MX expression: the
+    NLP, the planner's guesses and the log all predict with this one function.
+    """
+    return s0 + v_t * t + 0.5 * a_t * (t * t), y0 + v_n * t + 0.5 * a_n * (t * t)
+
+
+def ellipse_value(s, y, s_o, y_o, dl, dw):
+    """Collision-ellipse value ``((y - y_o) / dw)^2 + ((s - s_o) / dl)^2`` (>= 1: outside, eq. 8e).
+
+    Arithmetic only (floats, arrays or casadi expressions); products instead of powers, so that
+    huge floats give ``inf`` instead of an OverflowError.
+    """
+    ds, dy = (s - s_o) / dl, (y - y_o) / dw
+    return dy * dy + ds * ds
 
 
 def _finite(field: str, value) -> float:
@@ -79,9 +99,7 @@ class Obstacle:
         """
         if isinstance(t, (list, tuple)):
             t = np.asarray(t, float)
-        s = self.s0_m + self.v_t_mps * t + 0.5 * self.a_t_mps2 * (t * t)
-        y = self.y0_m + self.v_n_mps * t + 0.5 * self.a_n_mps2 * (t * t)
-        return s, y
+        return predict_centre(self.s0_m, self.y0_m, self.v_t_mps, self.v_n_mps, self.a_t_mps2, self.a_n_mps2, t)
 
     def at(self, t: float) -> "Obstacle":
         """This obstacle advanced by ``t`` [s]: new position and velocity, same acceleration."""

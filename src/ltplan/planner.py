@@ -24,11 +24,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .interrupts import InterruptLatch
-from .obstacles import Obstacle, ellipse_semi_axes
-from .ocp import OBSTACLE_FIELDS, Plan, PlannerConfig, PlannerOCP
-from .road import Road
+from .collision import COLLISION
+from .config import PlannerConfig, SolverOptions
 from .constants import G
+from .interrupts import InterruptLatch
+from .models import planner_traits
+from .models.parameters import vehicle_vector
+from .obstacles import Obstacle
+from .problem import V_MIN_NLP_MPS, Plan, PlannerProblem
+from .road import Road
+from .solvers import make_backend
 from .vehicle import VehicleParams
 
 log = logging.getLogger(__name__)
@@ -36,22 +41,16 @@ log = logging.getLogger(__name__)
 #: Fallback codes of :attr:`PlanResult.fallback` (the ``fallback`` log column) and their names.
 FALLBACK_NONE, FALLBACK_SHIFTED, FALLBACK_EMERGENCY = 0, 1, 2
 FALLBACK_KINDS = ("none", "shifted", "emergency")
-#: NLP solvers of :class:`Planner` (``solver=``).
-SOLVERS = ("ipopt", "fatrop")
-
 #: Emergency plan: braking deceleration as a fraction of mu g ...
 EMERGENCY_DECEL_MU = 0.8
 #: ... and the total friction use it may reach with the lateral acceleration of lane keeping.
 EMERGENCY_FRICTION_USE = 0.95
 #: Lane-keeping feedback of the emergency plan: desired heading error -atan(K_Y e_y / v)
 #: (``K_Y`` [1/s]), tracked by a yaw-rate command K_PSI (psi_d - psi_e) [1/s] plus the road's
-#: curvature feed-forward; the double track adds yaw-rate damping K_R [-].
+#: curvature feed-forward; each model maps it to its lateral input (PlannerTraits.lateral_input).
 EMERGENCY_K_Y = 0.6
 EMERGENCY_K_PSI = 2.5
-EMERGENCY_K_R = 0.3
 EMERGENCY_MAX_HEADING_RAD = 0.3
-#: Lowest speed the planner NLP represents (a variable bound, ``PlannerOCP._variable_bounds``).
-V_MIN_NLP_MPS = 0.5
 #: A measured speed this little below V_MIN_NLP_MPS (integration round-off) is raised to it.
 V_MIN_TOLERANCE_MPS = 1e-3
 #: Guess nodes inside an obstacle ellipse and closer than this fraction of its half-width ``dw``
@@ -85,42 +84,32 @@ class PlanResult:
 
 
 class Planner:
-    """Receding-horizon wrapper around :class:`PlannerOCP` with primal-dual warm start.
+    """Receding-horizon planner: one :class:`~ltplan.problem.PlannerProblem`, solved each step by
+    a solver back end (:mod:`ltplan.solvers`) warm-started from the shifted previous solution.
 
+    ``vehicle``: the vehicle planned for (its numbers are NLP parameters, so planners of other
+    vehicles with the same ``config`` and ``options`` share one built, compiled solver);
+    ``config``: the problem; ``options``: the solver (default :class:`SolverOptions`);
     ``max_fallback_steps``: consecutive failed solves served by the shifted previous plan; the
     next consecutive failure (and any after it) gets the emergency plan.
+
+    Attributes: ``problem``, ``backend`` (the solver back end), ``model`` (the planner model
+    with this vehicle's numbers, for simulation and logging), ``traits``.
     """
 
-    def __init__(self, vehicle: VehicleParams, config: PlannerConfig, warm_start: bool = True,
-                 codegen: bool = False, max_fallback_steps: int = 3, rti: bool = False,
-                 solver: str = "ipopt"):
-        """``codegen``: compile the NLP to C (:mod:`ltplan.codegen`). ``rti``: real-time
-        iteration, one Gauss-Newton SQP step per planner step (:mod:`ltplan.rti`) instead of
-        solving to convergence. ``solver``: ``"ipopt"`` (default), or ``"fatrop"``, the same NLP
-        in stage-wise form for FATROP's Riccati-based interior point (:mod:`ltplan.stagewise`).
-        ``max_fallback_steps``: consecutive failed solves answered with the shifted previous
-        plan before the emergency plan takes over."""
+    def __init__(self, vehicle: VehicleParams, config: PlannerConfig | None = None,
+                 options: SolverOptions | None = None, max_fallback_steps: int = 3):
         if isinstance(max_fallback_steps, bool) or not isinstance(max_fallback_steps, int) or max_fallback_steps < 0:
             raise ValueError(f"max_fallback_steps must be a non-negative integer, not {max_fallback_steps!r}")
-        if solver not in SOLVERS:
-            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
-        if rti and solver != "ipopt":
-            raise ValueError("the real-time iteration (rti=True) uses IPOPT for its cold steps: solver must be 'ipopt'")
         self.vehicle = vehicle
-        self.config = config
-        if solver == "fatrop":
-            from .stagewise import StagewiseOCP
-
-            # the template only lends its stage function and layout: no IPOPT solver compiled
-            self.ocp = StagewiseOCP(PlannerOCP(vehicle, config, graph="mx"), codegen=codegen)
-        else:
-            self.ocp = PlannerOCP(vehicle, config, codegen=codegen)
-        if rti:
-            from .rti import RtiOCP
-
-            self.ocp = RtiOCP(self.ocp, codegen=codegen)
-        self.model = self.ocp.model
-        self.warm_start = warm_start
+        self.config = config = config or PlannerConfig()
+        self.options = options = options or SolverOptions()
+        self.problem = PlannerProblem.for_config(config)
+        self.backend = make_backend(self.problem, options)
+        self.traits = planner_traits(config.model)
+        self.model = self.traits.build(vehicle, config)
+        self.vehicle_p = vehicle_vector(vehicle)
+        self.warm_start = options.warm_start
         self.max_fallback_steps = max_fallback_steps
         self._step_fn = self.model.rk4_step(config.ts_s, config.rk4_substeps)
         self._prev: Plan | None = None  # last plan (absolute s)
@@ -128,7 +117,6 @@ class Planner:
         self.consecutive_failures = 0
         self.fallback_counts = {"shifted": 0, "emergency": 0}
         self.n_steps = 0
-        self._k_us = float(vehicle.understeer_gradient_rad_per_mps2()) if self.model.name == "double_track" else 0.0
 
     def reset(self) -> None:
         """Forget the warm start (next step starts cold)."""
@@ -174,19 +162,17 @@ class Planner:
         jump to the ellipse's edge, the steps where the static car enters the horizon needed up
         to 17 IPOPT iterations instead of up to 14).
         """
-        mod = self.model
-        iy, is_, it = mod.ix("y_e"), mod.ix("s"), mod.ix("x_t")
-        f = {name: i for i, name in enumerate(OBSTACLE_FIELDS)}
+        mod, col = self.model, COLLISION
+        iy, is_, it, iz = mod.ix("y_e"), mod.ix("s"), mod.ix("x_t"), mod.ix("zeta")
+        i_active, i_dw = col.fields.index("active"), col.fields.index("dw")
         out = states.copy()
         for o in obstacles:
-            if o[f["active"]] < 0.5:
+            if o[i_active] < 0.5:
                 continue
             t = out[1:, it]
-            s_o = s_ego + o[f["s0"]] + o[f["v_t"]] * t + 0.5 * o[f["a_t"]] * t**2
-            y_o = o[f["y0"]] + o[f["v_n"]] * t + 0.5 * o[f["a_n"]] * t**2
-            dl = o[f["dl"]] + self.config.ts_s * out[1:, mod.ix("zeta")]  # the NLP's stretched ellipse (F12)
-            dw = o[f["dw"]]
-            ell = ((out[1:, iy] - y_o) / dw) ** 2 + ((out[1:, is_] - s_o) / dl) ** 2
+            ell = col.value(o, out[1:, is_] - s_ego, out[1:, iy], t, out[1:, iz], self.config.ts_s)
+            y_o = col.centre(o, t)[1]
+            dw = o[i_dw]
             on_centre = (ell < 1.0) & (np.abs(out[1:, iy] - y_o) < PUSH_OUT_BAND * dw)
             if not on_centre.any():
                 continue
@@ -208,43 +194,21 @@ class Planner:
         friction, mapped to this model's lateral input and held within its angle and rate limits.
         """
         mod, veh, ts = self.model, self.vehicle, self.config.ts_s
-        name = mod.name
         mu_g = veh.mu * G
         v = max(float(x[mod.ix("v")]), 0.0)
         psi_e, y_e, zeta = float(x[mod.ix("psi_e")]), float(x[mod.ix("y_e")]), float(x[mod.ix("zeta")])
         a_brake = min(EMERGENCY_DECEL_MU * mu_g, v / ts)
         a_lat_max = math.sqrt(max(EMERGENCY_FRICTION_USE**2 - EMERGENCY_DECEL_MU**2, 0.0)) * mu_g
         u = np.zeros(mod.nu)
-        # lateral: desired yaw rate
+        # lateral: desired yaw rate, mapped to the model's lateral input within its limits
         v_fb = max(v, 1.0)
         psi_d = -math.atan(EMERGENCY_K_Y * (y_e - y_ref) / v_fb)
         psi_d = min(max(psi_d, -EMERGENCY_MAX_HEADING_RAD), EMERGENCY_MAX_HEADING_RAD)
         psidot = kappa * v + EMERGENCY_K_PSI * (psi_d - psi_e)
         if v > 1e-6:
             psidot = min(max(psidot, -a_lat_max / v), a_lat_max / v)
-        L = veh.wheelbase_m
-        rate = veh.max_steer_rate_radps * ts  # allowed change of the road-wheel angle per sample
-        lat_prev = float(u_prev[0])
-        if name == "particle":
-            # psidot = v delta / L: the steering limits mapped to this model's input (ocp.py)
-            v_lim = max(v, 1.0)
-            lat = psidot
-            step = rate * v_lim / L
-            lat = min(max(lat, lat_prev - step), lat_prev + step)
-            cap = v_lim * math.tan(veh.max_steer_rad) / L
-            lat = min(max(lat, -cap), cap)
-        else:
-            if v < V_MIN_NLP_MPS:
-                lat = lat_prev  # near standstill: hold the wheel
-            else:
-                lat = math.atan(L * psidot / v)
-                if name == "double_track":
-                    lat += self._k_us * v * psidot
-                    lat += EMERGENCY_K_R * L * (psidot - float(x[mod.ix("r")])) / v
-            lat = min(max(lat, lat_prev - rate), lat_prev + rate)
-            lat = min(max(lat, -veh.max_steer_rad), veh.max_steer_rad)
-        u[0] = lat
-        u[1] = -a_brake * (veh.mass_kg if name == "double_track" else 1.0)
+        u[0] = self.traits.lateral_input(psidot, x, u_prev, mod, veh, ts, V_MIN_NLP_MPS)
+        u[1] = self.traits.longitudinal_input(-a_brake, veh)
         # u_CA: keep the collision-avoidance speed zeta with the speed, never below 0
         u_ca = -a_brake + (v - zeta) / (2 * ts)
         u[2] = min(max(u_ca, -zeta / ts, -50.0), 50.0)
@@ -279,13 +243,10 @@ class Planner:
 
     # -- one step -----------------------------------------------------------------------------
     def obstacle_parameters(self, obstacles: list[Obstacle], s_ego: float) -> np.ndarray:
-        """Obstacle slot parameters (s relative to the ego) for the NLP."""
-        veh = self.vehicle
-        rows = []
-        for o in obstacles:
-            dl, dw = ellipse_semi_axes(veh.length_m, veh.width_m, o.length_m, o.width_m, self.config.y_buffer_m)
-            rows.append([1.0, o.s0_m - s_ego, o.y0_m, o.v_t_mps, o.v_n_mps, o.a_t_mps2, o.a_n_mps2, dl, dw])
-        return np.array(rows, dtype=float).reshape(-1, len(OBSTACLE_FIELDS))
+        """Obstacle slot parameters (:data:`ltplan.collision.ELLIPSE_FIELDS`, s relative to the ego)."""
+        veh, col = self.vehicle, COLLISION
+        rows = [col.parameters(o, veh.length_m, veh.width_m, self.config.y_buffer_m, s_ego) for o in obstacles]
+        return np.array(rows, dtype=float).reshape(-1, col.n_fields)
 
     def step(self, x: np.ndarray, u_prev: np.ndarray, obstacles: list[Obstacle], road: Road,
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:
@@ -330,14 +291,15 @@ class Planner:
             rel_states[:, mod.ix("s")] -= s_ego
             x0_rel = x0.copy()
             x0_rel[mod.ix("s")] = 0.0
-            p = self.ocp.parameters(x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obs)
-            lam_x = lam_g = None
+            p = self.problem.parameters(self.vehicle_p, x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obs)
+            bounds = self.problem.variable_bounds(self.vehicle, y_bounds)
+            duals = None
             if use_warm and self._duals is not None:
-                lam_x, lam_g = self.ocp.shift_duals(*self._duals)
+                duals = self.backend.shift_duals(*self._duals)
             latch = InterruptLatch()
             try:
                 with latch:
-                    solved, raw = self.ocp.solve(p, rel_states, inputs, y_bounds, lam_x, lam_g)
+                    solved, raw = self.backend.solve(p, rel_states, inputs, bounds, duals)
             except Exception as exc:
                 latch.check()  # an interrupt that surfaced as another error
                 if not isinstance(exc, (RuntimeError, ValueError, ArithmeticError)):

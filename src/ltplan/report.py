@@ -23,7 +23,7 @@ import numpy as np
 from . import __version__
 from .experiments.paper import CRITERIA, EXPERIMENTS, PAPER_TABLE1, PLANNER_RUNS, PaperResults, check_findings, timing_table
 from .models.double_track import planner_tyre
-from .ocp import Weights
+from .config import Weights
 from .constants import G
 
 

@@ -2,7 +2,7 @@
 
 Used by ``ltplan run`` and by the paper reproduction. Outputs for a run labelled ``LABEL``:
 
-- ``LABEL.csv``: one row per planner step, columns of :func:`ltplan.simulate.log_units`
+- ``LABEL.csv``: one row per planner step, columns of :func:`ltplan.simulation.log_units`
   (documented in the README, "Run log columns"), each header ``name [unit]``;
 - ``LABEL_trajectory.png`` (x/y path with ego and obstacles to scale at a few instants) and
   ``LABEL_states.png`` (lateral position, yaw rate, speed and steering against s);
@@ -27,9 +27,9 @@ import numpy as np
 from .csvlog import CsvAppender
 from .planner import Planner
 from .scenario import Scenario
-from .simulate import SimLog, log_units, simulate
+from .simulation import SimLog, log_units, simulate
 from .constants import G
-from .vehicle import VehicleParams, load_vehicle
+from .vehicle import VehicleParams
 
 
 @dataclass
@@ -44,28 +44,25 @@ def run_label(scenario: Scenario, vehicle: VehicleParams) -> str:
     return f"{scenario.name}_{scenario.planner.model}_N{scenario.planner.horizon}_{vehicle.name}".replace("@", "_")
 
 
-def scenario_vehicle(scenario: Scenario) -> VehicleParams:
-    return load_vehicle(scenario.vehicle, scenario.cg_height_factor)
-
-
-def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label: str | None = None,
+def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
                progress: Callable[[int, int, dict], None] | None = None, plots: bool = True,
                planner: Planner | None = None, plant=None) -> RunOutput:
     """Simulate ``scenario`` and write its CSV (incrementally), plots and summary into ``out_dir``.
 
+    ``planner``: default ``Planner(scenario.vehicle, scenario.planner, scenario.solver)``.
     ``plant``: what the planner drives (default: its own model, the paper's set-up; or
     :class:`ltplan.closedloop.EightDofPlant`), whose extra columns join the CSV.
     """
-    scenario.check_start(vehicle.length_m, vehicle.width_m, scenario.planner.y_buffer_m)
+    planner = planner or Planner(scenario.vehicle, scenario.planner, scenario.solver)
+    vehicle = planner.vehicle
     label = label or run_label(scenario, vehicle)
     out_dir.mkdir(parents=True, exist_ok=True)
-    planner = planner or Planner(vehicle, scenario.planner)
-    units = log_units(planner.model, len(scenario.obstacles))
+    units = log_units(planner.model, len(scenario.obstacles), planner.traits)
     if plant is not None:
         units.update(plant.units)
     csv_path = out_dir / f"{label}.csv"
     with CsvAppender(csv_path, units) as appender:
-        log = simulate(scenario, vehicle, planner=planner, plant=plant, progress=progress, on_row=appender.append)
+        log = simulate(scenario, planner=planner, plant=plant, progress=progress, on_row=appender.append)
     summary = summarise(log, scenario, vehicle)
     (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     figures: list[Path] = []

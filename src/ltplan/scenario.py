@@ -7,19 +7,19 @@ numbers of ``experiments.md``; ``curve``: a stopped car in a 150 m radius curve)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
+from .collision import COLLISION
+from .config import PlannerConfig, SolverOptions, Weights
+from .constants import G
 from .errors import InputError
 from .fields import Table, load_toml
 from .models import planner_name
-from .obstacles import Obstacle, ellipse_semi_axes
-from .ocp import PlannerConfig, Weights
+from .obstacles import Obstacle
 from .road import Road, SegmentRoad, SplineRoad, StraightRoad
-from .constants import G
-from .vehicle import PRESETS
+from .vehicle import PRESETS, VehicleParams, load_vehicle
 
 BUILT_IN = ("paper", "curve")
 
@@ -29,7 +29,11 @@ class Scenario:
     """One planning scenario (SI units; lateral positions in the road's Frenet frame).
 
     ``y_right_edge_m``/``y_left_edge_m`` are the road edges; the ego's centre stays half its
-    width inside them (8j). ``y_ref_m`` is the lane centre the planner tracks.
+    width inside them (8j). ``y_ref_m`` is the lane centre the planner tracks. ``vehicle`` is
+    the resolved vehicle (``vehicle_spec`` and ``cg_height_factor`` say where it came from:
+    a preset name or a file, and the CG-height factor applied). ``planner`` fixes the problem,
+    ``solver`` how it is solved. A scenario checks its start when it is made
+    (:meth:`check_start`), so every Scenario can be run.
     """
 
     name: str
@@ -42,12 +46,17 @@ class Scenario:
     ego_speed_mps: float
     v_ref_mps: float
     obstacles: tuple[Obstacle, ...]
-    vehicle: str = "suv"
+    vehicle: VehicleParams
+    vehicle_spec: str = "suv"
     cg_height_factor: float = 1.0
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    solver: SolverOptions = field(default_factory=SolverOptions)
     duration_s: float = 20.0
     description: str = ""
     source: str = ""
+
+    def __post_init__(self) -> None:
+        self.check_start()
 
     def ego_bounds(self, width_m: float) -> tuple[float, float]:
         """Bounds on the ego centre's y_e (8j) for a vehicle of ``width_m``."""
@@ -57,8 +66,23 @@ class Scenario:
         """A copy with planner settings changed (model, horizon, a_y_max_mps2, ...)."""
         return replace(self, planner=replace(self.planner, **changes))
 
-    def check_start(self, length_m: float, width_m: float, y_buffer_m: float) -> None:
+    def with_solver(self, **changes) -> "Scenario":
+        """A copy with solver options changed (solver, codegen, max_iter, ...)."""
+        return replace(self, solver=replace(self.solver, **changes))
+
+    def with_vehicle(self, spec: str | VehicleParams | None = None, cg_height_factor: float | None = None) -> "Scenario":
+        """A copy with another vehicle: a preset name, a vehicle file or a VehicleParams, and/or
+        another CG-height factor (applied to the preset or file, not on top of the old factor)."""
+        factor = self.cg_height_factor if cg_height_factor is None else cg_height_factor
+        if isinstance(spec, VehicleParams):
+            vehicle = spec if cg_height_factor is None else spec.with_cg_height_factor(factor)
+            return replace(self, vehicle=vehicle, vehicle_spec=spec.name, cg_height_factor=factor)
+        spec = self.vehicle_spec if spec is None else spec
+        return replace(self, vehicle=load_vehicle(spec, factor), vehicle_spec=spec, cg_height_factor=factor)
+
+    def check_start(self) -> None:
         """Reject a start outside the road or inside an obstacle's collision ellipse."""
+        width_m = self.vehicle.width_m
         lo, hi = self.ego_bounds(width_m)
         if lo >= hi:
             raise InputError(self.source, "road", "the road is narrower than the vehicle")
@@ -67,8 +91,8 @@ class Scenario:
                              f"ego starts outside the road (its centre must lie in [{lo:.2f}, {hi:.2f}] m)",
                              self.ego_y0_m)
         for i, o in enumerate(self.obstacles):
-            dl, dw = ellipse_semi_axes(length_m, width_m, o.length_m, o.width_m, y_buffer_m)
-            if math.hypot((self.ego_y0_m - o.y0_m) / dw, (self.ego_s0_m - o.s0_m) / dl) < 1.0:  # no overflow
+            p = COLLISION.parameters(o, self.vehicle.length_m, width_m, self.planner.y_buffer_m, self.ego_s0_m)
+            if COLLISION.value(p, 0.0, self.ego_y0_m, 0.0, 0.0, self.planner.ts_s) < 1.0:
                 raise InputError(self.source, f"obstacle[{i}]",
                                  f"obstacle '{o.name}' overlaps the ego's start (inside its collision ellipse)")
         if self.road.kappa_max_abs * max(abs(self.y_left_edge_m), abs(self.y_right_edge_m)) >= 0.95:
@@ -101,7 +125,7 @@ FILE_KEYS = {
     "ego": ("s0_m", "y0_m", "speed_mps", "reference_speed_mps"),
     "vehicle": ("preset", "file", "cg_height_factor"),
     "planner": ("model", "horizon", "ts_s", "a_y_max_g", "tyre", "y_buffer_m", "max_iter", "max_cpu_time_s",
-                "weights"),
+                "solver", "weights"),
     "obstacle": ("name", "length_m", "width_m", "s0_m", "y0_m", "v_t_mps", "v_n_mps", "a_t_mps2", "a_n_mps2"),
 }
 WEIGHT_KEYS = ("q", "r", "s", "t")
@@ -140,13 +164,14 @@ def parse_scenario(data: dict, src: str) -> Scenario:
     ego["v_ref"] = ego_t.number("reference_speed_mps", ego["speed"], positive=True, hi=80.0)
     ego_t.finish()
 
-    vehicle = veh_t.string("preset", "suv", choices=PRESETS)
+    vehicle_spec = veh_t.string("preset", "suv", choices=PRESETS)
     if veh_t.has("file"):
-        vehicle = str((Path(src).parent / veh_t.string("file")))
+        vehicle_spec = str((Path(src).parent / veh_t.string("file")))
     cg = veh_t.number("cg_height_factor", 1.0, positive=True, lo=0.5, hi=2.0)
     veh_t.finish()
+    vehicle = load_vehicle(vehicle_spec, cg)
 
-    planner = _parse_planner(plan_t)
+    planner, solver = _parse_planner(plan_t)
     obstacles = []
     for t in obstacle_ts:
         obstacles.append(Obstacle(
@@ -162,8 +187,8 @@ def parse_scenario(data: dict, src: str) -> Scenario:
     planner = replace(planner, max_obstacles=len(obstacles))
     return Scenario(name=name, road=road, y_ref_m=y_ref, y_right_edge_m=right, y_left_edge_m=left,
                     ego_s0_m=ego["s0"], ego_y0_m=ego["y0"], ego_speed_mps=ego["speed"], v_ref_mps=ego["v_ref"],
-                    obstacles=tuple(obstacles), vehicle=vehicle, cg_height_factor=cg, planner=planner,
-                    duration_s=duration, description=description, source=src)
+                    obstacles=tuple(obstacles), vehicle=vehicle, vehicle_spec=vehicle_spec, cg_height_factor=cg,
+                    planner=planner, solver=solver, duration_s=duration, description=description, source=src)
 
 
 def _parse_road(t: Table) -> Road:
@@ -189,15 +214,18 @@ def _parse_road(t: Table) -> Road:
         raise t.error(key, exc.reason, exc.value) from None
 
 
-def _parse_planner(t: Table) -> PlannerConfig:
+def _parse_planner(t: Table) -> tuple[PlannerConfig, SolverOptions]:
+    from .solvers import available_solvers
+
     model = planner_name(t.string("model", "new"), t.source, t.field("model"))
-    horizon = t.integer("horizon", 25, lo=1, hi=200)
+    horizon = t.integer("horizon", 25, lo=1, hi=1_000_000)  # PlannerConfig checks the range
     ts = t.number("ts_s", 0.1, positive=True, hi=1.0)
     a_y_max_g = t.number("a_y_max_g", 0.0, nonnegative=True, hi=2.0)
     tyre = t.string("tyre", "smooth", choices=("smooth", "exact"))
     y_buffer = t.number("y_buffer_m", 0.15, nonnegative=True, hi=5.0)
     max_iter = t.integer("max_iter", 200, lo=1, hi=100000)
     cpu = t.number("max_cpu_time_s", 5.0, positive=True)
+    solver = t.string("solver", "ipopt", choices=available_solvers())
     wt = t.table("weights", required=False, keys=WEIGHT_KEYS)
     weights = Weights()
     if wt is not None:
@@ -209,9 +237,10 @@ def _parse_planner(t: Table) -> PlannerConfig:
                 raise wt.error(key, "weights must not be negative", list(getattr(weights, key)))
         wt.finish()
     t.finish()
-    if horizon * ts > 20.0:
-        raise t.error("horizon", f"horizon x ts_s = {horizon * ts:g} s is absurdly long (max 20 s)", horizon)
-    return PlannerConfig(model=model, horizon=horizon, ts_s=ts, weights=weights,
-                         a_y_max_mps2=a_y_max_g * G if a_y_max_g > 0 else None, tyre=tyre,
-                         y_buffer_m=y_buffer, max_iter=max_iter, max_cpu_time_s=cpu)
-
+    try:
+        config = PlannerConfig(model=model, horizon=horizon, ts_s=ts, weights=weights,
+                               a_y_max_mps2=a_y_max_g * G if a_y_max_g > 0 else None, tyre=tyre,
+                               y_buffer_m=y_buffer)
+    except InputError as exc:  # name the file's key
+        raise t.error(exc.field, exc.reason, exc.value) from None
+    return config, SolverOptions(solver=solver, max_iter=max_iter, max_cpu_time_s=cpu)

@@ -22,7 +22,7 @@ import numpy as np
 from .errors import InputError
 from .models import build_model
 from .models.base import rk4
-from .ocp import power_speed
+from .problem import power_speed
 from .constants import G
 from .vehicle import VehicleParams
 

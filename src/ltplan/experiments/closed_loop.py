@@ -55,22 +55,24 @@ def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: 
                     n_total: int | None = None, check: Callable[[], None] = lambda: None) -> list[ClosedLoopRun]:
     """The closed-loop runs of ``plan`` (:func:`closed_loop_plan`), appended to ``runs`` as each
     finishes (so an interrupted experiment keeps the finished runs); CSVs written as they go."""
+    from ..config import SolverOptions
     from ..planner import Planner
     from ..runner import run_to_dir
 
     n_total = n_total or len(plan)
     for index, (exp, horizon, ay, label, model, cg) in enumerate(plan, index_offset + 1):
         check()  # a noted Ctrl-C / SIGTERM ends the experiment here
-        vehicle = load_vehicle("suv", cg)
-        sc = scenario.with_planner(model=model, horizon=horizon, a_y_max_mps2=None if ay is None else ay * G)
+        sc = scenario.with_vehicle("suv", cg).with_planner(model=model, horizon=horizon,
+                                                          a_y_max_mps2=None if ay is None else ay * G)
+        vehicle = sc.vehicle
         progress(f"[{index}/{n_total}] exp5 closed loop: {label} planner, N = {horizon}, SUV {cg:g} h_cg, "
                  "8-DOF vehicle + tracking NMPC")
         t0 = time.perf_counter()
-        planner = Planner(vehicle, sc.planner, codegen=codegen)
+        planner = Planner(vehicle, sc.planner, SolverOptions(codegen=codegen))
         plant = EightDofPlant(vehicle, planner.model, sc.road)
         check()
         csv_label = f"exp5_{model}_N{horizon}_{vehicle.name}_closed_loop".replace("@", "_")
-        out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
+        out = run_to_dir(sc, out_dir, csv_label, progress=step_progress, plots=False,
                          planner=planner, plant=plant)
         metrics = plant.metrics()
         runs.append(ClosedLoopRun(exp, label, model, cg, horizon, metrics, out.summary, out.csv_path.name, out.log))

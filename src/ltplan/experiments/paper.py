@@ -19,7 +19,7 @@ import numpy as np
 
 from ..interrupts import InterruptLatch
 from ..scenario import Scenario, load_scenario
-from ..simulate import SimLog
+from ..simulation import SimLog
 from ..constants import G
 from ..vehicle import VehicleParams, load_vehicle
 
@@ -130,24 +130,25 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
             for label, model, cg in PLANNER_RUNS:
                 latch.check()
                 index += 1
-                vehicle = load_vehicle("suv", cg)
-                sc = scenario.with_planner(model=model, horizon=horizon,
-                                           a_y_max_mps2=None if ay_g is None else ay_g * G)
+                sc = scenario.with_vehicle("suv", cg).with_planner(model=model, horizon=horizon,
+                                                                  a_y_max_mps2=None if ay_g is None else ay_g * G)
+                vehicle = sc.vehicle
                 progress(f"[{index}/{n_runs}] {exp}: {label} planner, N = {horizon}"
                          + (f", |a_y| <= {ay_g:g} g" if ay_g else ""))
+                from ..config import SolverOptions
                 from ..planner import Planner
 
                 t0 = time.perf_counter()
-                planner = Planner(vehicle, sc.planner, codegen=codegen)
+                planner = Planner(vehicle, sc.planner, SolverOptions(codegen=codegen))
                 latch.check()
-                compiled = planner.ocp.compiled
+                compiled = planner.backend.compiled
                 if compiled is not None and not compiled.cached:
                     res.compile_time_s += compiled.compile_time_s
                     progress(f"      compiled the NLP to C in {compiled.compile_time_s:.1f} s (cached for next time)")
                 elif time.perf_counter() - t0 > 2:
                     progress(f"      NLP built in {time.perf_counter() - t0:.1f} s")
                 csv_label = f"{exp}_{model}_N{horizon}_{vehicle.name}".replace("@", "_")
-                out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
+                out = run_to_dir(sc, out_dir, csv_label, progress=step_progress, plots=False,
                                  planner=planner)
                 res.runs.append(PlannerRun(exp, label, model, cg, horizon, ay_g, vehicle, out.log,
                                            out.summary, out.csv_path.name))
@@ -196,9 +197,9 @@ def _experiment1(res: PaperResults, vehicle: VehicleParams, quick: bool, progres
 
 def _time_baseline(vehicle: VehicleParams, scenario: Scenario, log: SimLog, n_steps: int) -> dict:
     """Solve times of the paper-style formulation on the first ``n_steps`` of a run."""
-    from ..baseline import time_paper_style
+    from .timing import time_paper_style
 
-    return time_paper_style(vehicle, scenario, n_steps)
+    return time_paper_style(scenario, n_steps)
 
 
 # ------------------------------------------------------------------------------------------

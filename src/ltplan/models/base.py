@@ -26,6 +26,8 @@ class VehicleModel:
     dynamics: ``casadi.Function`` ``(x, u, kappa) -> xdot``.
     outputs: ``casadi.Function`` ``(x, u, kappa) -> [one scalar or vector per output name]``.
     units: unit string for every state, input and output name.
+    parametric: the functions take a fourth input ``veh``, the vehicle parameter vector
+        (:mod:`ltplan.models.parameters`); otherwise the vehicle's numbers are constants.
     """
 
     name: str
@@ -35,6 +37,7 @@ class VehicleModel:
     dynamics: ca.Function
     outputs: ca.Function
     units: dict[str, str] = field(default_factory=dict)
+    parametric: bool = False
 
     @property
     def nx(self) -> int:
@@ -47,10 +50,6 @@ class VehicleModel:
     def ix(self, name: str) -> int:
         """Index of a state by name."""
         return self.state_names.index(name)
-
-    def iu(self, name: str) -> int:
-        """Index of an input by name."""
-        return self.input_names.index(name)
 
     def xdot(self, x, u, kappa=0.0) -> np.ndarray:
         """Numeric state derivative."""
@@ -109,11 +108,13 @@ def rk4(f, x, u, kappa, dt: float, substeps: int = 1):
     return x
 
 
-def make_model(name, states, inputs, xdot_fn, outputs_fn, units, sym=ca.SX) -> VehicleModel:
+def make_model(name, states, inputs, xdot_fn, outputs_fn, units, sym=ca.SX, params=None) -> VehicleModel:
     """Build a :class:`VehicleModel` from Python functions of CasADi symbols.
 
     ``sym`` is the symbol type of the functions' graphs: ``ca.SX`` (ltplan's default) or
     ``ca.MX`` (an MX expression graph, as a paper-style formulation would write it).
+    ``params``: the symbolic vehicle vector the expressions use (``VehicleSymbols.vector``), which
+    becomes the functions' fourth input ``veh``; ``None`` for a numeric vehicle.
 
     ``states``/``inputs`` are sequences of names; ``xdot_fn(x, u, kappa)`` returns a list of
     derivative expressions in state order; ``outputs_fn(x, u, kappa)`` returns an ordered dict
@@ -124,6 +125,8 @@ def make_model(name, states, inputs, xdot_fn, outputs_fn, units, sym=ca.SX) -> V
     k = sym.sym("kappa")
     xdot = ca.vertcat(*xdot_fn(x, u, k))
     outs = outputs_fn(x, u, k)
-    dyn = ca.Function(f"{name}_f", [x, u, k], [xdot], ["x", "u", "kappa"], ["xdot"])
-    out_fn = ca.Function(f"{name}_out", [x, u, k], list(outs.values()), ["x", "u", "kappa"], list(outs.keys()))
-    return VehicleModel(name, tuple(states), tuple(inputs), tuple(outs.keys()), dyn, out_fn, dict(units))
+    args, names = ([x, u, k], ["x", "u", "kappa"]) if params is None else ([x, u, k, params], ["x", "u", "kappa", "veh"])
+    dyn = ca.Function(f"{name}_f", args, [xdot], names, ["xdot"])
+    out_fn = ca.Function(f"{name}_out", args, list(outs.values()), names, list(outs.keys()))
+    return VehicleModel(name, tuple(states), tuple(inputs), tuple(outs.keys()), dyn, out_fn, dict(units),
+                        parametric=params is not None)

@@ -11,12 +11,16 @@ Besides the derivative, the model exposes per-wheel vertical loads ``Fz``, slip 
 
 from __future__ import annotations
 
-import casadi as ca
+import math
 
-from ..tires import SimplifiedTyre
+import casadi as ca
+import numpy as np
+
 from ..constants import G
-from ..vehicle import VehicleParams
+from ..tires import SimplifiedTyre
 from .base import VehicleModel, make_model
+from .parameters import is_symbolic, planner_tyre, tyre_of  # noqa: F401  (planner_tyre re-exported)
+from .traits import PlannerTraits
 
 STATES = ("v", "psi_e", "y_e", "s", "v_y", "r", "x_t", "zeta")
 INPUTS = ("delta", "F_X", "u_ca")
@@ -46,17 +50,7 @@ def slip_denominator(u, eps: float = SLIP_SPEED_EPS):
     return ca.if_else(a >= eps, a, (u * u + eps * eps) / (2 * eps))
 
 
-def planner_tyre(vehicle: VehicleParams) -> SimplifiedTyre:
-    """The eq. 7 tyre for ``vehicle``: c1, c2 fitted to its Magic Formula K_y(Fz) (F5).
-
-    Fit range: 0.25 x the lightest to 1.75 x the heaviest static wheel load, which covers the
-    loads reached up to about 0.8 g for the presets.
-    """
-    fz_f, fz_r = vehicle.static_wheel_loads_N()
-    return vehicle.tyre.fit_simplified((0.25 * min(fz_f, fz_r), 1.75 * max(fz_f, fz_r)))
-
-
-def load_transfer(vehicle: VehicleParams, a_x, a_y):
+def load_transfer(vehicle, a_x, a_y):
     """Steady-state roll angle and wheel loads, F3-F4.
 
     Returns ``(phi [rad], dFz_f [N], dFz_r [N], [Fz_fl, Fz_fr, Fz_rl, Fz_rr] [N])``; in a left
@@ -75,9 +69,10 @@ def load_transfer(vehicle: VehicleParams, a_x, a_y):
     return phi, dfz_f, dfz_r, fz
 
 
-def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTyre | None = None,
+def build(vehicle, tyre: str = "smooth", simplified: SimplifiedTyre | None = None,
           sym=ca.SX) -> VehicleModel:
-    """The double-track planner model for ``vehicle``.
+    """The double-track planner model for ``vehicle`` (numeric, or symbolic: see
+    :mod:`ltplan.models.parameters`).
 
     Parameters
     ----------
@@ -86,7 +81,7 @@ def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTy
     """
     if tyre not in ("smooth", "exact"):
         raise ValueError(f"tyre must be 'smooth' or 'exact', not {tyre!r}")
-    st = simplified or planner_tyre(vehicle)
+    st = simplified or tyre_of(vehicle)
     fy_law = st.smooth_fy if tyre == "smooth" else st.exact_fy
     m, iz, mu = vehicle.mass_kg, vehicle.yaw_inertia_kgm2, vehicle.mu
     l_f, l_r = vehicle.l_f_m, vehicle.l_r_m
@@ -153,4 +148,74 @@ def build(vehicle: VehicleParams, tyre: str = "smooth", simplified: SimplifiedTy
             "slip_excess": ca.vertcat(*excess),
         }
 
-    return make_model("double_track", STATES, INPUTS, xdot, outputs, UNITS, sym)
+    params = vehicle.vector if is_symbolic(vehicle) else None
+    return make_model("double_track", STATES, INPUTS, xdot, outputs, UNITS, sym, params)
+
+
+#: Emergency plan: yaw-rate damping added to the steering, K_R L (psidot - r) / v [-].
+EMERGENCY_YAW_DAMPING = 0.3
+#: Per-wheel quantities logged for the new planner (name, unit).
+WHEEL_LOG = (("Fz", "N"), ("alpha", "rad"), ("fy", "N"), ("alpha0", "rad"))
+
+
+class DoubleTrackTraits(PlannerTraits):
+    """The new planner's traits: force input F_X [N], the per-axle friction ellipse (8h, F10)
+    and the slip-excess cost J_alpha (eq. 9, F7) instead of the friction circle, both v r and
+    sum(F_y)/m under an |a_y| limit, understeer-aware emergency steering, body states in the
+    closed loop, and per-wheel log columns."""
+
+    name = "double_track"
+    aliases = ("new", "dt")
+
+    def build(self, vehicle, config=None, sym=ca.SX, **options) -> VehicleModel:
+        if config is not None:
+            options.setdefault("tyre", config.tyre)
+        return build(vehicle, sym=sym, **options)
+
+    def input_weights(self, weights, vehicle) -> list:
+        return list(weights)
+
+    def traction(self, outputs, vehicle, weights):
+        return ([(outputs["friction_use"], -ca.inf, 1.0)],
+                [math.sqrt(weights.t) * outputs["slip_excess"]])  # J_alpha, eq. 9, F7
+
+    def longitudinal_force(self, uk, vehicle):
+        return uk[1]
+
+    def lateral_acc_rows(self, outputs):
+        # v r is the a_y of the load transfer (F2): a function of the state alone; sum(F_y)/m is
+        # what the tyres produce, including the transient
+        return [(outputs["a_y"], True), (outputs["lat_acc"], False)]
+
+    def longitudinal_input(self, accel_mps2, vehicle):
+        return vehicle.mass_kg * accel_mps2
+
+    def steer_correction(self, psidot, x, model, vehicle):
+        v = float(x[model.ix("v")])
+        k_us = float(vehicle.understeer_gradient_rad_per_mps2())
+        return k_us * v * psidot + EMERGENCY_YAW_DAMPING * vehicle.wheelbase_m * (psidot - float(x[model.ix("r")])) / v
+
+    def from_eight_dof(self, x8, zeta, delta, model):
+        x = np.zeros(model.nx)
+        for name, key in (("v", "u"), ("v_y", "v"), ("r", "r"), ("psi_e", "psi_e"), ("y_e", "y_e"), ("s", "s")):
+            x[model.ix(name)] = x8[key]
+        x[model.ix("zeta")] = zeta
+        return x
+
+    def log_units(self, model):
+        units = {"v_y": "m/s", "roll": "rad", "dFz_f": "N", "dFz_r": "N"}
+        for q, unit in WHEEL_LOG:
+            units.update({f"{q}_{w}": unit for w in WHEELS})
+        units.update({"friction_use_f": "-", "friction_use_r": "-"})
+        return units
+
+    def log_values(self, model, x, outputs):
+        row = {"v_y": float(x[model.ix("v_y")]), "roll": outputs["roll"], "dFz_f": outputs["dFz_f"],
+               "dFz_r": outputs["dFz_r"]}
+        for q, _ in WHEEL_LOG:
+            row.update({f"{q}_{w}": float(outputs[q][i]) for i, w in enumerate(WHEELS)})
+        row["friction_use_f"], row["friction_use_r"] = map(float, outputs["friction_use"])
+        return row
+
+
+TRAITS = DoubleTrackTraits()

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..vehicle import VehicleParams
 from .base import VehicleModel, make_model
+from .parameters import is_symbolic
+from .traits import PlannerTraits
 
 STATES = ("v", "psi_e", "y_e", "s", "x_t", "zeta")
 INPUTS = ("delta", "a", "u_ca")
@@ -20,8 +21,8 @@ UNITS = {"v": "m/s", "psi_e": "rad", "y_e": "m", "s": "m", "x_t": "s", "zeta": "
          "beta": "rad"}
 
 
-def build(vehicle: VehicleParams, sym=ca.SX) -> VehicleModel:
-    """The kinematic bicycle of spec F1 for ``vehicle``'s l_f, l_r."""
+def build(vehicle, sym=ca.SX) -> VehicleModel:
+    """The kinematic bicycle of F1 for ``vehicle``'s l_f, l_r (numeric or symbolic vehicle)."""
     L, l_r = vehicle.wheelbase_m, vehicle.l_r_m
 
     def beta_psidot(x, u):
@@ -40,4 +41,18 @@ def build(vehicle: VehicleParams, sym=ca.SX) -> VehicleModel:
         return {"speed": x[0], "yaw_rate": psidot, "a_x": u[1], "a_y": x[0] * psidot,
                 "lat_acc": x[0] * psidot, "beta": beta}
 
-    return make_model("kinematic", STATES, INPUTS, xdot, outputs, UNITS, sym)
+    params = vehicle.vector if is_symbolic(vehicle) else None
+    return make_model("kinematic", STATES, INPUTS, xdot, outputs, UNITS, sym, params)
+
+
+class KinematicTraits(PlannerTraits):
+    """The kinematic planner's traits: the defaults of :class:`PlannerTraits` (road-wheel angle,
+    acceleration, friction circle)."""
+
+    name = "kinematic"
+
+    def build(self, vehicle, config=None, sym=ca.SX, **options) -> VehicleModel:
+        return build(vehicle, sym, **options)
+
+
+TRAITS = KinematicTraits()

@@ -1,5 +1,5 @@
 """The paper's figures: Fig. 4 (sine steer), Figs. 7/9 (planner states), Figs. 8/10 (new planner's
-load transfer and tyre forces). Each function draws from logs (:class:`~ltplan.simulate.SimLog`)
+load transfer and tyre forces). Each function draws from logs (:class:`~ltplan.simulation.SimLog`)
 or results, never from solver objects.
 """
 

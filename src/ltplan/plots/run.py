@@ -1,4 +1,4 @@
-"""Plots of one receding-horizon run, drawn from a :class:`~ltplan.simulate.SimLog`."""
+"""Plots of one receding-horizon run, drawn from a :class:`~ltplan.simulation.SimLog`."""
 
 from __future__ import annotations
 

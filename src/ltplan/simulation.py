@@ -23,13 +23,14 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from .models.base import VehicleModel
-from .obstacles import Obstacle, ellipse_semi_axes, footprint, rectangle_clearance
-from .ocp import Plan
+from .collision import COLLISION
 from .interrupts import InterruptLatch
-from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, V_MIN_NLP_MPS, Planner
+from .models import PlannerTraits, planner_traits
+from .models.base import VehicleModel
+from .obstacles import Obstacle, footprint, rectangle_clearance
+from .planner import FALLBACK_EMERGENCY, FALLBACK_KINDS, Planner
+from .problem import V_MIN_NLP_MPS, Plan
 from .scenario import Scenario
-from .vehicle import VehicleParams
 
 
 #: Outcomes of a run (:attr:`SimLog.outcome`; ``numerical failure at step k`` is formatted).
@@ -147,20 +148,15 @@ class SimLog:
         return any(r[f"clearance_{j}"] <= 0.0 for r in self.rows for j in range(len(self.obstacle_names)))
 
 
-WHEELS = ("fl", "fr", "rl", "rr")
-
-
-def log_units(model: VehicleModel, n_obstacles: int) -> dict[str, str]:
-    """Column name -> unit of the per-step log of ``model`` with ``n_obstacles`` obstacles."""
+def log_units(model: VehicleModel, n_obstacles: int, traits: PlannerTraits | None = None) -> dict[str, str]:
+    """Column name -> unit of the per-step log of planner ``model`` and ``n_obstacles`` obstacles;
+    the model's ``traits`` (default: the registered model's) add its own columns."""
+    traits = traits or planner_traits(model.name)
     units = {"t": "s", "x": "m", "y": "m", "heading": "rad", "s": "m", "y_e": "m", "psi_e": "rad",
              "speed": "m/s", "yaw_rate": "rad/s", "lat_acc": "m/s^2", "a_y": "m/s^2", "a_x": "m/s^2"}
     for name in model.input_names:
         units[name] = model.units[name]
-    if model.name == "double_track":
-        units.update({"v_y": "m/s", "roll": "rad", "dFz_f": "N", "dFz_r": "N"})
-        for q, unit in (("Fz", "N"), ("alpha", "rad"), ("fy", "N"), ("alpha0", "rad")):
-            units.update({f"{q}_{w}": unit for w in WHEELS})
-        units.update({"friction_use_f": "-", "friction_use_r": "-"})
+    units.update(traits.log_units(model))
     units.update({"solve_time": "s", "iterations": "-", "converged": "-", "fallback": "-", "cost": "-",
                   "status": "-"})
     for j in range(n_obstacles):
@@ -169,18 +165,22 @@ def log_units(model: VehicleModel, n_obstacles: int) -> dict[str, str]:
     return units
 
 
-def simulate(scenario: Scenario, vehicle: VehicleParams, planner: Planner | None = None,
-             plant: Plant | None = None, progress: Callable[[int, int, dict], None] | None = None,
+def simulate(scenario: Scenario, planner: Planner | None = None, plant: Plant | None = None,
+             progress: Callable[[int, int, dict], None] | None = None,
              on_row: Callable[[dict], None] | None = None) -> SimLog:
     """Run ``scenario`` for its duration and return the log.
+
+    ``planner``: default ``Planner(scenario.vehicle, scenario.planner, scenario.solver)``; the
+    vehicle's footprint and lane bounds are the planner's vehicle's. ``plant``: default the
+    planner's own model (:class:`OwnModelPlant`).
 
     ``progress(step, n_steps, row)`` is called after every step; ``on_row(row)`` lets a caller
     write each row as it is made (incremental CSV). Ctrl-C stops the run, keeping the log so far
     (``SimLog.interrupted``). The run also stops early on a numerical failure or once the ego
     has braked to a stop on the emergency plan (module docstring; ``SimLog.outcome``).
     """
-    cfg = scenario.planner
-    planner = planner or Planner(vehicle, cfg)
+    planner = planner or Planner(scenario.vehicle, scenario.planner, scenario.solver)
+    cfg, vehicle = planner.config, planner.vehicle
     model = planner.model
     ts = cfg.ts_s
     plant = plant or OwnModelPlant(model, ts, road=scenario.road)
@@ -199,8 +199,7 @@ def simulate(scenario: Scenario, vehicle: VehicleParams, planner: Planner | None
         with latch:
             for k in range(n_steps):
                 latch.check()
-                row, result, u, x_next, failure = _one_step(planner, plant, model, vehicle, scenario, k, x,
-                                                            u_prev, y_bounds)
+                row, result, u, x_next, failure = _one_step(planner, plant, scenario, k, x, u_prev, y_bounds)
                 latch.check()
                 if failure:
                     row["status"] = f"{failure}; run stopped ({row['status']})"
@@ -224,15 +223,15 @@ def simulate(scenario: Scenario, vehicle: VehicleParams, planner: Planner | None
     return log
 
 
-def _one_step(planner, plant, model, vehicle, scenario, k, x, u_prev, y_bounds):
+def _one_step(planner, plant, scenario, k, x, u_prev, y_bounds):
     """Plan and propagate step ``k``: ``(row, result, u, x_next, failure)``."""
-    cfg, road, ts = scenario.planner, scenario.road, scenario.planner.ts_s
+    road, ts = scenario.road, planner.config.ts_s
     t = k * ts
     obstacles = [o.at(t) for o in scenario.obstacles]
     result = planner.step(x, u_prev, obstacles, road, scenario.y_ref_m, scenario.v_ref_mps, y_bounds)
     u = np.asarray(result.first_input, dtype=float).copy()
-    row = _row(model, vehicle, road, t, x, u, result, obstacles, cfg.y_buffer_m)
-    x_next, failure = _propagate(plant, model, x, result.plan, t, ts)
+    row = _row(planner, road, t, x, u, result, obstacles)
+    x_next, failure = _propagate(plant, planner.model, x, result.plan, t, ts)
     row.update(plant.row())
     return row, result, u, x_next, failure
 
@@ -265,7 +264,8 @@ def initial_planner_state(model: VehicleModel, scenario: Scenario) -> np.ndarray
     return x
 
 
-def _row(model, vehicle, road, t, x, u, result, obstacles: list[Obstacle], y_buffer) -> dict:
+def _row(planner: Planner, road, t, x, u, result, obstacles: list[Obstacle]) -> dict:
+    model, vehicle = planner.model, planner.vehicle
     kappa = float(road.kappa(x[model.ix("s")]))
     out = model.output_values(x, u, kappa)
     s, y_e, psi_e = x[model.ix("s")], x[model.ix("y_e")], x[model.ix("psi_e")]
@@ -275,11 +275,7 @@ def _row(model, vehicle, road, t, x, u, result, obstacles: list[Obstacle], y_buf
            "a_y": out["a_y"], "a_x": out["a_x"]}
     for name, value in zip(model.input_names, u):
         row[name] = float(value)
-    if model.name == "double_track":
-        row.update({"v_y": x[model.ix("v_y")], "roll": out["roll"], "dFz_f": out["dFz_f"], "dFz_r": out["dFz_r"]})
-        for q in ("Fz", "alpha", "fy", "alpha0"):
-            row.update({f"{q}_{w}": float(out[q][i]) for i, w in enumerate(WHEELS)})
-        row["friction_use_f"], row["friction_use_r"] = map(float, out["friction_use"])
+    row.update(planner.traits.log_values(model, x, out))
     solved = result.solved
     row.update({"solve_time": solved.solve_time_s if solved else 0.0,
                 "iterations": solved.iterations if solved else 0,
@@ -287,11 +283,12 @@ def _row(model, vehicle, road, t, x, u, result, obstacles: list[Obstacle], y_buf
                 "cost": solved.cost if solved and solved.success else math.nan,
                 "status": result.plan.status if result.fallback else solved.status})
     ego_box = footprint(s, y_e, vehicle.length_m, vehicle.width_m, road, psi_e)
+    obs_p = planner.obstacle_parameters(obstacles, s)
     for j, o in enumerate(obstacles):
         ox, oy = road.to_cartesian(o.s0_m, o.y0_m)
-        dl, dw = ellipse_semi_axes(vehicle.length_m, vehicle.width_m, o.length_m, o.width_m, y_buffer)
+        ellipse = COLLISION.value(obs_p[j], 0.0, y_e, 0.0, 0.0, planner.config.ts_s)  # now, steady semi-axes
         row.update({f"obs{j}_x": float(ox), f"obs{j}_y": float(oy), f"obs{j}_s": o.s0_m, f"obs{j}_y_e": o.y0_m,
-                    f"ellipse_{j}": ((y_e - o.y0_m) / dw) ** 2 + ((s - o.s0_m) / dl) ** 2,
+                    f"ellipse_{j}": float(ellipse),
                     f"clearance_{j}": rectangle_clearance(ego_box, footprint(o.s0_m, o.y0_m, o.length_m,
                                                                               o.width_m, road))})
     return row

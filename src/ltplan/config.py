@@ -1,0 +1,124 @@
+"""Settings of a planner: the problem (:class:`PlannerConfig`) and the solver (:class:`SolverOptions`).
+
+The two are kept apart as acados keeps its OCP description apart from its solver options: a
+:class:`PlannerConfig` fixes the structure of the NLP (model, horizon, sample time, weights,
+limits, obstacle slots), so one compiled NLP serves every vehicle for it; :class:`SolverOptions`
+says how that NLP is solved (back end, iteration and time limits, tolerance, code generation,
+warm start, QP solver). Neither builds anything.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .errors import InputError
+
+#: Largest horizon N a planner accepts (the one place this bound is checked).
+MAX_HORIZON = 200
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights of eq. 8 (docs/model.md, "Cost weights"), in the new planner's units.
+
+    ``q``: outputs ``[y_e (m), v (m/s), v - zeta (m/s)]``; ``r``: input rates and ``s``: inputs,
+    both for ``[delta (rad), F_X (N), u_CA (m/s^2)]``; ``t``: slip-excess weight of J_alpha
+    [1/rad^2]. Each planner model converts the input weights to its own inputs (for the
+    reference planners through ``psidot = v_ref delta / L`` and ``a = F_X / m``), so that all
+    planners weigh the same motion alike.
+    """
+
+    q: tuple[float, float, float] = (4.0, 1.0, 0.25)
+    r: tuple[float, float, float] = (2500.0, 1e-6, 1.0)
+    s: tuple[float, float, float] = (25.0, 4e-8, 0.1)
+    t: float = 1e4
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Everything that fixes the structure of one planner's NLP (no vehicle numbers: those are
+    NLP parameters, see :mod:`ltplan.models.parameters`).
+
+    Attributes
+    ----------
+    model: a registered planner model (``particle``, ``kinematic``, ``double_track`` = ``new``).
+    horizon: number of shooting intervals N (1 to :data:`MAX_HORIZON`).
+    ts_s: sample time T_s [s], in (0, 1].
+    weights: :class:`Weights`.
+    a_y_max_mps2: optional lateral-acceleration limit [m/s^2] (linear-region experiment).
+    max_obstacles: number of obstacle slots in the NLP (unused slots are switched off).
+    y_buffer_m: lateral buffer added to the ellipse half-width (F9) [m].
+    tyre: ``smooth`` or ``exact`` eq. 7 tyre inside the optimiser (double track only).
+    rk4_substeps: RK4 steps per shooting interval.
+    v_min_power_mps: speed below which the power limit is evaluated at this speed (F8) [m/s].
+    """
+
+    model: str = "double_track"
+    horizon: int = 25
+    ts_s: float = 0.1
+    weights: Weights = field(default_factory=Weights)
+    a_y_max_mps2: float | None = None
+    max_obstacles: int = 4
+    y_buffer_m: float = 0.15
+    tyre: str = "smooth"
+    rk4_substeps: int = 1
+    v_min_power_mps: float = 5.0
+
+    def __post_init__(self) -> None:
+        from .models import planner_name  # the registry knows the model names and aliases
+
+        object.__setattr__(self, "model", planner_name(self.model))
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or not (1 <= self.horizon <= MAX_HORIZON):
+            raise InputError("", "horizon", f"must be an integer from 1 to {MAX_HORIZON}", self.horizon)
+        if not (isinstance(self.ts_s, (int, float)) and math.isfinite(self.ts_s) and 0 < self.ts_s <= 1.0):
+            raise InputError("", "ts_s", "must be in (0, 1] s", self.ts_s)
+        if self.horizon * self.ts_s > 20.0 + 1e-9:
+            raise InputError("", "horizon", f"horizon x ts_s = {self.horizon * self.ts_s:g} s is absurdly long "
+                             "(max 20 s)", self.horizon)
+        if self.a_y_max_mps2 is not None and not (self.a_y_max_mps2 > 0):
+            raise InputError("", "a_y_max_mps2", "must be positive", self.a_y_max_mps2)
+        if not isinstance(self.max_obstacles, int) or self.max_obstacles < 0:
+            raise InputError("", "max_obstacles", "must be a non-negative integer", self.max_obstacles)
+        if self.tyre not in ("smooth", "exact"):
+            raise InputError("", "tyre", "must be 'smooth' or 'exact'", self.tyre)
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """How a planner's NLP is solved.
+
+    Attributes
+    ----------
+    solver: a registered back end (:func:`ltplan.available_solvers`): ``ipopt`` (default),
+        ``fatrop`` (the same NLP in stage-wise form), ``rti`` (real-time iteration: one
+        Gauss-Newton SQP step per planner step; cold steps by IPOPT), ``opti`` (the paper-style
+        CasADi Opti formulation, for comparison).
+    max_iter: NLP iterations per step.
+    tol: KKT tolerance of the scaled NLP.
+    max_cpu_time_s: IPOPT's CPU-time limit per step [s] (FATROP has none).
+    codegen: compile the NLP's functions to C (cached on disk, :mod:`ltplan.codegen`).
+    warm_start: start each step from the shifted previous solution (primal and dual).
+    qp_solver: the CasADi conic plugin of the ``rti`` back end.
+    """
+
+    solver: str = "ipopt"
+    max_iter: int = 200
+    tol: float = 1e-5
+    max_cpu_time_s: float = 5.0
+    codegen: bool = False
+    warm_start: bool = True
+    qp_solver: str = "osqp"
+
+    def __post_init__(self) -> None:
+        from .solvers import available_solvers  # the registry knows the back ends
+
+        if self.solver not in available_solvers():
+            raise InputError("", "solver", f"unknown solver; choose one of {', '.join(available_solvers())}",
+                             self.solver)
+        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
+            raise InputError("", "max_iter", "must be a positive integer", self.max_iter)
+        for name in ("tol", "max_cpu_time_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError("", name, "must be a positive number", value)

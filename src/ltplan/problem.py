@@ -1,0 +1,301 @@
+"""The planner's optimal-control problem (paper eqs. 8-9 with fixes F7-F12, docs/model.md).
+
+:class:`PlannerProblem` describes the NLP of one :class:`~ltplan.config.PlannerConfig` and builds
+no solver: the solver back ends (:mod:`ltplan.solvers`) build themselves from it. One formulation
+serves every planner model; what differs between models comes from the model's traits
+(:mod:`ltplan.models.traits`). The NLP is parametric: initial state, previous input, road
+curvature at the nodes, references, obstacle slots **and the vehicle's numbers**
+(:mod:`ltplan.models.parameters`) are parameters, so one compiled solver serves every vehicle.
+Decision variables are scaled to O(1) (``x = D_x x_bar``).
+
+Layout of the decision vector ``w`` (scaled): ``[x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]``.
+Layout of the constraints ``g``: the initial-state block ``x_0 - x_init`` followed by ``N`` stage
+blocks of equal size, stage ``k`` holding (in this order) the shooting defect
+``x_{k+1} - F(x_k, u_k)``, the steering-rate limit (8i, F11), the traction limit, the power
+limit (8d, F8), the model's steering-angle rows, the optional ``|a_y| <= a_y,max`` rows, the
+curvature condition (8f) at ``x_{k+1}`` and one collision row (8e, F9, F12) per obstacle slot
+at ``x_{k+1}``. Equal blocks make the primal-dual warm start a plain shift.
+
+Layout of the parameter vector ``p``: ``[x_init, u_prev, kappa_0..kappa_N, y_ref, v_ref,
+obstacle slots, vehicle]`` (:meth:`PlannerProblem.split_parameters`).
+
+The longitudinal coordinate inside the NLP is measured from the ego's current position
+(``s_rel = s - s_ego``), so the variables stay O(1) however far the vehicle has driven.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .collision import COLLISION
+from .config import PlannerConfig
+from .errors import InputError
+from .models import VehicleModel, planner_traits
+from .models.base import rk4
+from .models.parameters import N_VEHICLE_PARAMETERS, VehicleSymbols, vehicle_vector
+
+#: Lowest speed the planner NLP represents [m/s] (a variable bound: the models need forward motion).
+V_MIN_NLP_MPS = 0.5
+
+
+def power_speed(v, v_min: float):
+    """Smooth max(v, v_min) [m/s] at which the power limit F_X <= P_max / max(v, v_min) is taken (F8)."""
+    return 0.5 * (v + v_min + ca.sqrt((v - v_min) ** 2 + 0.01))
+
+
+@dataclass
+class Plan:
+    """Result of one planner solve (SI units; ``s`` relative to the ego inside a back end,
+    absolute once the planner hands it on)."""
+
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    cost: float
+    states: np.ndarray   # (N+1, nx)
+    inputs: np.ndarray   # (N, nu)
+
+
+def _inlined(fn: ca.Function, single: bool):
+    """Call ``fn`` with its expression graph inlined into the caller's (MX) graph."""
+    def call(*args):
+        out = fn.call(list(args), True, False)
+        return out[0] if single else out
+    return call
+
+
+class PlannerProblem:
+    """The parametric NLP of one planner configuration: stage function, layout, bounds,
+    parameters, pack/unpack and dual shift. Vehicle-independent; builds no solver.
+
+    Use :meth:`for_config` to share one problem between planners of the same configuration.
+    """
+
+    def __init__(self, config: PlannerConfig):
+        self.config = config
+        self.traits = planner_traits(config.model)
+        #: the model with the vehicle's numbers as its functions' fourth input ``veh``
+        self.model: VehicleModel = self.traits.build(VehicleSymbols(ca.SX), config)
+        self.collision = COLLISION
+        mod, N = self.model, config.horizon
+        self.nx, self.nu, self.N = mod.nx, mod.nu, N
+        self.x_scale, self.u_scale = self.traits.scales(mod, config)
+        self.ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
+        self.n_obstacle_slots = max(config.max_obstacles, 1)
+        self.stage, lb_block, ub_block, state_only = self._stage_function(ca.SX)
+        self.block_size = len(lb_block)
+        self.n_p = self.nx + self.nu + (N + 1) + 2 + self.collision.n_fields * self.n_obstacle_slots \
+            + N_VEHICLE_PARAMETERS
+        self.n_w = N * (self.nx + self.nu) + self.nx
+        lbg, ubg = [np.zeros(self.nx)], [np.zeros(self.nx)]
+        for k in range(N):
+            lo, hi = np.array(lb_block, dtype=float), np.array(ub_block, dtype=float)
+            if k == 0:  # rows that depend on the state alone are not imposed on the given x_0
+                lo[state_only], hi[state_only] = -np.inf, np.inf
+            lbg.append(lo)
+            ubg.append(hi)
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        #: indices in w of y_e at nodes 1..N (the lane bounds, 8j; node 0 is the measured state)
+        self.y_rows = np.arange(1, N + 1) * self.stage_width + self.ix["y_e"]
+
+    @staticmethod
+    @functools.lru_cache(maxsize=32)
+    def for_config(config: PlannerConfig) -> "PlannerProblem":
+        """The (shared) problem of ``config``: built once per configuration in a process."""
+        return PlannerProblem(config)
+
+    # ------------------------------------------------------------------------------------
+    # the NLP
+    # ------------------------------------------------------------------------------------
+    def stage_function(self, sym=ca.SX) -> tuple[ca.Function, list[float], list[float]]:
+        """The constraints and cost of one stage as a function, written once for all k.
+
+        ``sym`` is the symbol type of the stage's own expressions (``ca.SX`` for ltplan's
+        solvers; ``ca.MX`` gives the MX expression graph of a paper-style Opti formulation).
+
+        Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
+        (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
+        ``[y_ref, v_ref]``; the obstacle slots; the vehicle vector. Outputs: the stage's
+        constraint block and residual: the stage cost is ``sum(res^2)`` (every term of eqs. 8-9
+        is a weighted square, which also gives the Gauss-Newton Hessian of the real-time
+        iteration). Also returns the block's lower and upper bounds.
+        """
+        if sym is ca.SX:
+            return self.stage, *self._bounds
+        fn, lb, ub, _ = self._stage_function(sym)
+        return fn, lb, ub
+
+    def _stage_function(self, sym):
+        cfg, traits, col = self.config, self.traits, self.collision
+        nx, nu, ts = self.nx, self.nu, cfg.ts_s
+        dx, du = ca.DM(self.x_scale), ca.DM(self.u_scale)
+        ix = self.ix
+        xk_bar, uk_bar, xn_bar = sym.sym("xk", nx), sym.sym("uk", nu), sym.sym("xn", nx)
+        u_before = sym.sym("u_before", nu)
+        kap_k, kap_n = sym.sym("kappa_k"), sym.sym("kappa_n")
+        ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
+        obs = sym.sym("obs", col.n_fields * self.n_obstacle_slots)
+        if sym is ca.MX:  # the model itself as MX expressions, inlined (no SX function calls)
+            veh = VehicleSymbols(ca.MX)
+            mx_model = traits.build(veh, cfg, sym=ca.MX)
+            dyn_fn, out_fn = _inlined(mx_model.dynamics, single=True), _inlined(mx_model.outputs, single=False)
+        else:
+            veh = VehicleSymbols(ca.SX)
+            dyn_fn, out_fn = self.model.dynamics, self.model.outputs
+        p_veh = veh.vector
+        xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
+
+        def dynamics(x, u, kappa):
+            return dyn_fn(x, u, kappa, p_veh)
+
+        g, lb, ub, state_only = [], [], [], []
+
+        def add(expr, lo, hi, only_state: bool = False):
+            g.append(expr)
+            n = int(expr.numel())
+            if only_state:
+                state_only.extend(range(len(lb), len(lb) + n))
+            lb.extend([lo] * n)
+            ub.extend([hi] * n)
+
+        # dynamics (8a): multiple shooting, RK4
+        add((xn - rk4(dynamics, xk, uk, kap_k, ts, cfg.rk4_substeps)) / dx, 0.0, 0.0)
+        # input-rate and input cost (8); steering-rate limit (8i, F11)
+        du_k = uk - u_before
+        wr = ca.vertcat(*traits.input_weights(cfg.weights.r, veh))
+        ws = ca.vertcat(*traits.input_weights(cfg.weights.s, veh))
+        res = [ca.sqrt(wr) * du_k, ca.sqrt(ws) * uk]  # the cost is the sum of squares of res
+        for expr, lo, hi in traits.steer_rate_rows(xk[ix["v"]], du_k, veh, ts):
+            add(expr, lo, hi)
+        outs = dict(zip(self.model.output_names, out_fn(xk, uk, kap_k, p_veh)))
+        # traction: the model's (friction circle, or the per-axle ellipse 8h/F10 with J_alpha)
+        rows, residuals = traits.traction(outs, veh, cfg.weights)
+        for expr, lo, hi in rows:
+            add(expr, lo, hi)
+        res.extend(residuals)
+        # power limit (8d, F8): F_X max(v, v_min) <= P_max (braking limit: a variable bound)
+        f_x = traits.longitudinal_force(uk, veh)
+        add(f_x * power_speed(xk[ix["v"]], cfg.v_min_power_mps) / veh.max_power_W, -ca.inf, 1.0)
+        for expr, lo, hi in traits.steer_angle_rows(xk[ix["v"]], uk, veh):
+            add(expr, lo, hi)
+        if cfg.a_y_max_mps2 is not None:  # optional |a_y| <= a_y,max (linear-region experiment)
+            for expr, only_state in traits.lateral_acc_rows(outs):
+                add(expr / cfg.a_y_max_mps2, -1.0, 1.0, only_state)
+        # curvature condition (8f) at the next node: 1 - kappa y_e > 0
+        add(1 - kap_n * xn[ix["y_e"]], 0.05, ca.inf)
+        # collision rows (8e, F9, F12) at the next node, obstacles predicted by eqs. 10-11
+        nf = col.n_fields
+        for j in range(self.n_obstacle_slots if cfg.max_obstacles else 0):
+            add(col.row(obs[j * nf:(j + 1) * nf], xn[ix["s"]], xn[ix["y_e"]], xn[ix["x_t"]], xn[ix["zeta"]], ts),
+                0.0, ca.inf)
+        # output tracking (8): y = [y_e - y_ref, v - v_ref, v - zeta] at nodes 1..N
+        y = ca.vertcat(xn[ix["y_e"]] - ref[0], xn[ix["v"]] - ref[1], xn[ix["v"]] - xn[ix["zeta"]])
+        res.append(ca.sqrt(ca.DM(cfg.weights.q)) * y)
+        fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs, p_veh],
+                         [ca.vertcat(*g), ca.vertcat(*res)],
+                         ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs", "veh"], ["g", "res"])
+        if sym is ca.SX:
+            self._bounds = (lb, ub)
+        return fn, lb, ub, state_only
+
+    def split_parameters(self, p):
+        """The parameter vector's parts (symbolic or numeric): initial state, previous input,
+        curvature at the N+1 nodes, references [y_ref, v_ref], obstacle slots, vehicle."""
+        nx, nu, N = self.nx, self.nu, self.N
+        cuts = np.cumsum([0, nx, nu, N + 1, 2, self.collision.n_fields * self.n_obstacle_slots,
+                          N_VEHICLE_PARAMETERS])
+        return tuple(p[int(a):int(b)] for a, b in zip(cuts[:-1], cuts[1:]))
+
+    def stage_args(self, p, k: int, x_k, u_k, x_next, u_before) -> list:
+        """The arguments of :attr:`stage` for stage ``k`` with parameter vector ``p``."""
+        _, _, p_kappa, p_ref, p_obs, p_veh = self.split_parameters(p)
+        return [x_k, u_k, x_next, u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs, p_veh]
+
+    def assemble(self, sym=ca.SX, stage: ca.Function | None = None) -> dict:
+        """The NLP ``{x, p, f, g, res}`` from the stage function, in ``sym`` (``ca.SX`` inlines
+        every stage; ``ca.MX`` keeps one call per stage, which keeps generated code small)."""
+        N, nx, nu = self.N, self.nx, self.nu
+        stage = stage or self.stage
+        w = sym.sym("w", self.n_w)
+        p = sym.sym("p", self.n_p)
+        sw = nx + nu
+        xs = [w[k * sw: k * sw + nx] for k in range(N)] + [w[N * sw:]]
+        us = [w[k * sw + nx: (k + 1) * sw] for k in range(N)]
+        p_x0, p_uprev = self.split_parameters(p)[:2]
+        du, dx = ca.DM(self.u_scale), ca.DM(self.x_scale)
+        g = [(xs[0] * dx - p_x0) / dx]
+        res = []
+        for k in range(N):
+            u_before = p_uprev if k == 0 else du * us[k - 1]
+            gk, rk = stage(*self.stage_args(p, k, xs[k], us[k], xs[k + 1], u_before))
+            g.append(gk)
+            res.append(rk)
+        res = ca.vertcat(*res)
+        return {"x": w, "p": p, "f": ca.sumsqr(res), "g": ca.vertcat(*g), "res": res}
+
+    # ------------------------------------------------------------------------------------
+    # numbers of one solve
+    # ------------------------------------------------------------------------------------
+    @property
+    def stage_width(self) -> int:
+        return self.nx + self.nu
+
+    def pack(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Scaled decision vector from unscaled (N+1, nx) states and (N, nu) inputs."""
+        body = np.hstack([states[:-1] / self.x_scale, inputs / self.u_scale]).ravel()
+        return np.concatenate([body, states[-1] / self.x_scale])
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unscaled ``(states, inputs)`` from a scaled decision vector."""
+        nx, nu, N = self.nx, self.nu, self.N
+        w = np.asarray(w).ravel()
+        body = w[: N * (nx + nu)].reshape(N, nx + nu)
+        states = np.vstack([body[:, :nx] * self.x_scale, w[N * (nx + nu):] * self.x_scale])
+        return states, body[:, nx:] * self.u_scale
+
+    def parameters(self, vehicle_p: np.ndarray, x0_rel: np.ndarray, u_prev: np.ndarray,
+                   kappa_nodes: np.ndarray, y_ref: float, v_ref: float, obstacles: np.ndarray) -> np.ndarray:
+        """Parameter vector. ``vehicle_p``: :func:`~ltplan.models.parameters.vehicle_vector`;
+        ``obstacles``: (n, n_fields) slot parameters (:attr:`collision`), s0 relative to the ego."""
+        slots = np.tile(self.collision.inactive(), (self.n_obstacle_slots, 1))
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, self.collision.n_fields)
+        if len(obstacles) > self.config.max_obstacles:
+            raise InputError("", "obstacles", f"more obstacles than the planner's {self.config.max_obstacles} slots",
+                             len(obstacles))
+        slots[: len(obstacles)] = obstacles
+        return np.concatenate([x0_rel, u_prev, kappa_nodes, [y_ref, v_ref], slots.ravel(), vehicle_p])
+
+    def variable_bounds(self, vehicle, y_bounds: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled bounds of the decision vector for ``vehicle``: the speed floor, zeta >= 0 (8g),
+        the model's input bounds (8c, braking F8), and the lane bounds (8j) on y_e at nodes 1..N
+        (node 0 is the measured state: bounding it could only make the problem infeasible)."""
+        lb_x, ub_x = np.full(self.nx, -np.inf), np.full(self.nx, np.inf)
+        lb_x[self.ix["v"]] = V_MIN_NLP_MPS
+        lb_x[self.ix["zeta"]] = 0.0
+        lb_u, ub_u = self.traits.input_bounds(vehicle)
+        lb = np.concatenate([np.tile(np.concatenate([lb_x / self.x_scale, lb_u / self.u_scale]), self.N),
+                             lb_x / self.x_scale])
+        ub = np.concatenate([np.tile(np.concatenate([ub_x / self.x_scale, ub_u / self.u_scale]), self.N),
+                             ub_x / self.x_scale])
+        iy = self.ix["y_e"]
+        lb[self.y_rows] = y_bounds[0] / self.x_scale[iy]
+        ub[self.y_rows] = y_bounds[1] / self.x_scale[iy]
+        return lb, ub
+
+    def shift_duals(self, lam_x: np.ndarray, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shift the multipliers by one stage (the last stage is repeated)."""
+        sw, nx, b, N = self.stage_width, self.nx, self.block_size, self.N
+        lx = lam_x.copy()
+        lx[: (N - 1) * sw] = lam_x[sw: N * sw]
+        lg = lam_g.copy()
+        body = lam_g[nx:].reshape(N, b)
+        lg[nx:] = np.vstack([body[1:], body[-1:]]).ravel()
+        return lx, lg
+
+
+__all__ = ["Plan", "PlannerProblem", "V_MIN_NLP_MPS", "power_speed", "vehicle_vector"]
