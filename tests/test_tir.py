@@ -8,9 +8,10 @@ import pytest
 
 from ltplan import tir
 from ltplan.errors import InputError
-from ltplan.tir import TirData, describe_unmodelled, read_tir, write_tir
+from ltplan.tir import MODELLED, TirData, TyreFileWarning, describe_unmodelled, read_tir, write_tir
 
 SHIPPED = Path(tir.__file__).parent / "data" / "tyres" / "passenger_car.tir"
+REAL = Path(__file__).parent / "data" / "tyres"  # third-party files, see README.md there
 
 PASSENGER_CAR = {
     "UNLOADED_RADIUS": 0.39,
@@ -23,6 +24,10 @@ PASSENGER_CAR = {
     "PKY1": 15.0, "PKY2": 2.0,
     "RBY1": 7.1433, "RBY2": 9.1916, "RBY3": -0.0279, "RCY1": 1.0719,
 }
+#: Coefficients ltplan models that passenger_car.tir leaves out: scaling factors 1, others 0
+#: (the combined-slip refinements default only because both combined-slip sets are given).
+DEFAULTS = {key: (1.0 if key.startswith("L") else 0.0) for key in MODELLED
+            if key not in PASSENGER_CAR}
 
 ADAMS = """\
 [MDI_HEADER]
@@ -99,7 +104,8 @@ def _adams(tmp_path: Path, side: str = "LEFT") -> TirData:
 
 def test_shipped_passenger_car_values():
     data = read_tir(SHIPPED)
-    assert data.coefficients == PASSENGER_CAR
+    assert data.coefficients == {**DEFAULTS, **PASSENGER_CAR}
+    assert {"PHY1", "PVY1", "PEX3", "RHX1", "RVY1", "LCX", "LVYKA"} <= DEFAULTS.keys()
     assert data.unmodelled == {}
     assert data.source == "passenger_car.tir"
     assert data.model == {"PROPERTY_FILE_FORMAT": "MF_05", "TYRESIDE": "LEFT", "USE_MODE": 4.0}
@@ -135,7 +141,7 @@ def test_round_trip_right_tyre_mirrors_rby3(tmp_path):
     write_tir(out, PASSENGER_CAR, tyreside="right")
     assert "RBY3                 = 0.0279" in out.read_text()
     back = read_tir(out)
-    assert back.coefficients == PASSENGER_CAR
+    assert back.coefficients == {**DEFAULTS, **PASSENGER_CAR}
     assert back.model["TYRESIDE"] == "RIGHT"
 
 
@@ -175,8 +181,11 @@ def test_adams_file_conversions(tmp_path):
     assert c["PEX1"] == 0.0 and c["PKX3"] == 0.0  # defaults
     assert c["LMUX"] == 1.0
     assert "RBX1" not in c and "RBY1" not in c
-    assert data.unmodelled["PHY1"] == 0.003
-    assert data.unmodelled["PEY3"] == 0.1
+    # PKY1 < 0 (ISO): ltplan's alpha is minus the file's, so the alpha shift and asymmetry flip
+    assert c["PHY1"] == -0.003
+    assert c["PEY3"] == -0.1
+    assert c["PHY2"] == 0.0
+    assert "PHY1" not in data.unmodelled and "PEY3" not in data.unmodelled
     assert data.unmodelled["QSX1"] == 0.01
     assert data.unmodelled["LMX"] == 0.8
     assert data.unmodelled["WIDTH"] == pytest.approx(0.205)  # mm -> m
@@ -191,8 +200,9 @@ def test_adams_file_conversions(tmp_path):
 
 def test_adams_right_tyre_is_mirrored(tmp_path):
     data = _adams(tmp_path, side="RIGHT")
-    assert data.unmodelled["PHY1"] == -0.003
-    assert data.unmodelled["PEY3"] == -0.1
+    # mirrored (RIGHT -> LEFT) and then converted from ISO: the two flips cancel
+    assert data.coefficients["PHY1"] == 0.003
+    assert data.coefficients["PEY3"] == 0.1
     assert data.unmodelled["QSX1"] == -0.01
     assert data.unmodelled["LMX"] == 0.8
     assert data.coefficients["PKY1"] == 21.9  # symmetric terms unchanged
@@ -202,8 +212,9 @@ def test_adams_right_tyre_is_mirrored(tmp_path):
 def test_describe_unmodelled(tmp_path):
     text = describe_unmodelled(_adams(tmp_path))
     assert "sample.tir" in text
-    assert "PHY1 = 0.003" in text and "QSX1 = 0.01" in text and "LMX = 0.8" in text
-    assert "overturning moment Mx" in text and "shift terms" in text
+    assert "QSX1 = 0.01" in text and "LMX = 0.8" in text
+    assert "PHY1" not in text.split(":", 1)[1]  # modelled now
+    assert "overturning moment Mx" in text and "scaling factors (LMX = 0.8)" in text
     assert "\n" not in text
     assert "no further non-zero coefficients" in describe_unmodelled(read_tir(SHIPPED))
 
@@ -213,7 +224,8 @@ def test_mf61_format_and_kilonewton(tmp_path):
             .replace("'MF_05'", "'MF_61'")
             .replace("'newton'", "'kN'")
             .replace("FNOMIN               = 4500 ", "FNOMIN               = 4.5  "))
-    data = read_tir(_write(tmp_path, text))
+    with pytest.warns(TyreFileWarning, match=r"sample\.tir: PROPERTY_FILE_FORMAT = 'MF_61'"):
+        data = read_tir(_write(tmp_path, text))
     assert data.coefficients["FNOMIN"] == 4500.0
     assert any("MF_61" in note and "MF 5.2" in note.replace("Magic Formula", "MF")
                for note in data.notes)
@@ -260,7 +272,8 @@ def test_unknown_unit(tmp_path):
 
 
 def test_bad_tyreside_and_missing_file(tmp_path):
-    with pytest.raises(InputError, match=r"MODEL\.TYRESIDE = 'UP': must be"):
+    with pytest.raises(InputError, match=r"MODEL\.TYRESIDE = 'UP': must be 'LEFT', 'RIGHT', "
+                                         r"'SYMMETRIC' or 'UNKNOWN'"):
         _adams(tmp_path, side="UP")
     with pytest.raises(InputError, match=r"absent\.tir: cannot read file"):
         read_tir(tmp_path / "absent.tir")
@@ -270,3 +283,151 @@ def test_partial_combined_slip_set(tmp_path):
     text = _text() + "RBY1 = 7.1\n"
     with pytest.raises(InputError, match=r"LATERAL_COEFFICIENTS\.RBY2: missing combined-slip"):
         read_tir(_write(tmp_path, text))
+
+
+# --- sign convention -----------------------------------------------------------------
+
+
+def _coefficients_of(tmp_path: Path, text: str) -> dict[str, float]:
+    return read_tir(_write(tmp_path, text, "variant.tir")).coefficients
+
+
+def _negated(text: str, keys: tuple[str, ...]) -> str:
+    """``text`` with the values of ``keys`` negated (the test's own edit, not ltplan's)."""
+    out = []
+    for line in text.splitlines():
+        key, sep, rest = line.partition("=")
+        if sep and key.strip().upper() in keys:
+            value, _, comment = rest.partition("$")
+            line = f"{key}= {-float(value):.10g} ${comment}" if comment else f"{key}= {-float(value):.10g}"
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def test_iso_friction_polynomial_is_flipped_whole():
+    """PDY1 < 0 (Goodyear export, W-axis): PDY1 *and* PDY2 change sign, so a friction that falls
+    with load keeps falling (flipping PDY1 alone made it rise by 19-24 % of peak)."""
+    data = read_tir(REAL / "335_65R22_5_G275MSA_60psi.tir")
+    c = data.coefficients
+    assert (c["PDY1"], c["PDY2"]) == (0.73151, -0.10076)  # file: -0.73151, +0.10076
+    assert any("PDY1 < 0" in note and "PDY2" in note for note in data.notes)
+
+
+@pytest.mark.parametrize("keys, changed", [
+    # an ltplan-convention file (PKY1 > 0): the alpha-odd terms carry the opposite sign
+    (("PKY1", "PHY1", "PHY2", "PEY3", "RBY3", "RHX1"), "slip angle"),
+    # the friction polynomial with the other sign (B = K / (C D) flips with it)
+    (("PDY1", "PDY2", "RVY1", "RVY2"), "lateral friction"),
+    (("PDX1", "PDX2"), "longitudinal friction"),
+    # the slip ratio counted the other way: stiffness polynomial and kappa-odd terms
+    (("PKX1", "PKX2", "PHX1", "PHX2", "PEX4", "RHY1", "RHY2", "RVY6"), "slip ratio"),
+])
+def test_equivalent_sign_conventions_give_the_same_coefficients(tmp_path, keys, changed):
+    """The same tyre written in another sign convention is read to the same coefficients."""
+    original = (REAL / "mf_185_80R14.tir").read_text()
+    reference = read_tir(REAL / "mf_185_80R14.tir").coefficients
+    variant = _coefficients_of(tmp_path, _negated(original, keys))
+    assert variant == pytest.approx(reference, rel=1e-12, abs=0)
+    assert variant.keys() == reference.keys()
+
+
+def test_right_tyre_file_of_the_same_tyre_reads_as_the_left_one(tmp_path):
+    """A RIGHT file (the mirror image: Fy_R(a) = -Fy_L(-a)) gives back the LEFT coefficients."""
+    original = (REAL / "mf_185_80R14.tir").read_text()
+    mirrored = _negated(original.replace("'LEFT'", "'RIGHT'"),
+                        ("PHY1", "PHY2", "PVY1", "PVY2", "PEY3", "RBY3", "RHX1", "RVY1", "RVY2"))
+    assert _coefficients_of(tmp_path, mirrored) == read_tir(REAL / "mf_185_80R14.tir").coefficients
+
+
+# --- real exports --------------------------------------------------------------------
+
+
+def test_goodyear_export_quirks_are_accepted():
+    """[SHAPE] rows without a {header}, TYRESIDE 'UNKNOWN', text in [GOODYEAR], FE_METHOD, FITTYP 5."""
+    data = read_tir(REAL / "335_65R22_5_G275MSA_60psi.tir")
+    notes = " | ".join(data.notes)
+    assert "TYRESIDE = 'UNKNOWN': read as a LEFT tyre" in notes
+    assert "GOODYEAR.CONSTRUCTION" in notes and "ignored" in notes
+    assert "FE_METHOD = 'YES': friction ellipse" in notes
+    assert "FITTYP = 5 (MF-Tyre 5.0 fit)" in notes
+    assert "RBX1" not in data.coefficients and "RBY1" not in data.coefficients
+    assert data.unmodelled["INFLATION_PRESSURE"] == 4.14  # a number in a vendor section
+    assert data.coefficients["FNOMIN"] == 21674.0
+
+
+def test_empty_values_and_vendor_text_are_ignored_with_a_note(tmp_path):
+    text = _text().replace("PEY1                     = -0.0074722",
+                           "PEY1                     =          $ not fitted") + (
+        "[TOOL_INFO]\nOPERATOR = 'someone'\nVERSION = bare_word\n")
+    data = read_tir(_write(tmp_path, text))
+    assert data.coefficients["PEY1"] == 0.0
+    assert any("empty values ignored: LATERAL_COEFFICIENTS.PEY1" in n for n in data.notes)
+    assert any("TOOL_INFO.OPERATOR" in n and "TOOL_INFO.VERSION" in n for n in data.notes)
+
+
+def test_text_in_a_coefficient_section_is_still_an_error(tmp_path):
+    text = _text() + "QSX2 = 'abc'\n"  # [LATERAL_COEFFICIENTS] is the last section
+    with pytest.raises(InputError, match=r"LATERAL_COEFFICIENTS\.QSX2 = 'abc': must be a number"):
+        read_tir(_write(tmp_path, text))
+
+
+def test_empty_required_coefficient_is_missing(tmp_path):
+    text = _text().replace("PDX1                     = 1.1739", "PDX1                     =")
+    with pytest.raises(InputError, match=r"LONGITUDINAL_COEFFICIENTS\.PDX1: missing required"):
+        read_tir(_write(tmp_path, text))
+
+
+# --- E <= 1 and versions -------------------------------------------------------------
+
+
+def test_curvature_above_one_in_the_load_range_warns():
+    """Chrono's PAC2002 sedan tyre: E_x = 1.028 at FZMAX (PEX3 > 0, LFZO 0.81); clamped, warned."""
+    with pytest.warns(TyreFileWarning, match=r"Sedan_Pac02Tire\.tir: curvature E_x reaches 1\.028 "
+                                             r"> 1 at Fz = 10125 N"):
+        data = read_tir(REAL / "Sedan_Pac02Tire.tir")
+    assert any("clamps it to 1" in note for note in data.notes)
+
+
+def test_curvature_check_default_load_range(tmp_path, recwarn):
+    """Without FZMAX the range is 0..3 Fz0': PEY2 = 0.3 gives E_y = 1.1 at 3 Fz0 (dfz = 2)."""
+    text = SHIPPED.read_text().replace("PEY1                 = -1.0", "PEY1                 = 0.5") \
+        .replace("PEY2                 = 0 ", "PEY2                 = 0.3 ")
+    with pytest.warns(TyreFileWarning, match=r"E_y reaches 1\.1 > 1 at Fz = 13500 N .*no FZMAX"):
+        read_tir(_write(tmp_path, text))
+    read_tir(SHIPPED)  # E_y = -1, E_x = 0.464: no warning
+    assert not [w for w in recwarn if issubclass(w.category, TyreFileWarning)]
+
+
+@pytest.mark.parametrize("fittyp, loud", [(61, True), (62, True), (5, False), (21, False)])
+def test_fittyp_versions(tmp_path, fittyp, loud, recwarn):
+    """MF 6.x (FITTYP 61/62) is read with MF 5.2 equations and warns; FITTYP 5 gets a note."""
+    text = _text().replace("FITTYP                   = 6 ", f"FITTYP                   = {fittyp} ")
+    data = read_tir(_write(tmp_path, text))
+    warned = [w for w in recwarn if issubclass(w.category, TyreFileWarning)]
+    assert bool(warned) == loud
+    notes = " ".join(data.notes)
+    if loud:
+        assert "MF 6.x" in str(warned[0].message) and "PKY4" in notes
+    assert ("MF-Tyre 5.0" in notes) == (fittyp == 5)
+
+
+def test_describe_unmodelled_groups(tmp_path):
+    """LMUY/LMUX are applied (never listed); PKY4 is an MF 6.x term, PKY3 a camber term."""
+    text = _text().replace("LMUY                     = 1", "LMUX = 0.7\nLMUY = 0.5") \
+        + "PKY3 = -0.9\nPKY4 = 2.0\n"
+    data = read_tir(_write(tmp_path, text))
+    assert data.coefficients["LMUY"] == 0.5 and data.coefficients["LMUX"] == 0.7
+    text = describe_unmodelled(data)
+    assert "LMUY" not in text.split(":", 1)[1] and "LMUX" not in text.split(":", 1)[1]
+    assert "MF 6.x terms (PKY4 = 2)" in text
+    assert "camber terms (PKY3 = -0.9)" in text
+
+
+def test_round_trip_with_shift_terms(tmp_path):
+    """write_tir then read_tir keeps a real file's modelled coefficients, LEFT and RIGHT."""
+    with pytest.warns(TyreFileWarning):  # E_x > 1 near FZMAX (and beyond, in the copies)
+        original = read_tir(REAL / "CityBus_Pac02Tire.tir").coefficients
+        for side in ("LEFT", "RIGHT"):
+            out = tmp_path / f"bus_{side}.tir"
+            write_tir(out, original, tyreside=side)
+            assert read_tir(out).coefficients == original

@@ -12,7 +12,7 @@ over NumPy arrays for plotting and tests.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 
@@ -21,13 +21,19 @@ import numpy as np
 
 from .errors import InputError
 
-TYRE_PRESETS = ("passenger_car",)
+TYRE_PRESETS = ("passenger_car", "commonroad")
 
 #: Smoothing width of the smooth tyre, in units of the normalised slip ``|alpha| / alpha0``.
 SMOOTH_EPS = 0.02
 #: Largest deviation of :meth:`SimplifiedTyre.smooth_fy` from eq. 7, as a fraction of F_peak,
 #: over all slip angles; computed by ``tests/test_tires.py::test_smooth_tyre_deviation_bound``.
 SMOOTH_MAX_DEVIATION = 0.0084
+
+
+def _weight(c, b, e, z):
+    """MF combined-slip weighting cos(C atan(B z - E (B z - atan(B z))))."""
+    bz = b * z
+    return ca.cos(c * ca.atan(bz - e * (bz - ca.atan(bz))))
 
 
 def _relu_smooth(z, eps):
@@ -41,12 +47,40 @@ def _relu_smooth(z, eps):
 
 @dataclass(frozen=True)
 class MagicFormulaTyre:
-    """Magic Formula 5.2 tyre, pure slip (lateral, longitudinal) with combined-slip reduction.
+    """Magic Formula 5.2 tyre forces at zero camber, ltplan sign convention, LEFT tyre.
 
-    Camber and shift terms are zero. Coefficients follow the MF 5.2 names (``pcy1`` = PCY1, ...).
-    The friction scaling ``lambda_mu`` is the road friction ``mu`` passed to each method.
-    If the combined-slip coefficients are absent (``rbx1 is None``), combined slip falls back to
-    a friction-ellipse reduction.
+    Equations of MF 5.2 (Pacejka, *Tire and Vehicle Dynamics*, 2nd ed. 2006, sec. 4.3.2;
+    PAC2002), with ``Fz0' = FNOMIN LFZO``, ``dfz = (Fz - Fz0') / Fz0'``, the slip angle entering
+    as ``alpha* = tan(alpha)`` everywhere (pure and combined slip) and the road friction ``mu``
+    multiplying the friction scaling factors (``lambda_mu = LMU mu``)::
+
+        pure lateral     S_Hy = (p_Hy1 + p_Hy2 dfz) L_Hy,  alpha_y = tan(alpha) + S_Hy
+                         S_Vy = Fz (p_Vy1 + p_Vy2 dfz) L_Vy L_muy mu
+                         mu_y = (p_Dy1 + p_Dy2 dfz) L_muy mu,  D_y = mu_y Fz,  C_y = p_Cy1 L_Cy
+                         E_y  = min(1, (p_Ey1 + p_Ey2 dfz) (1 - p_Ey3 sgn(alpha_y)) L_Ey)
+                         K_y  = p_Ky1 Fz0' sin(2 atan(Fz / (p_Ky2 Fz0'))) L_Ky,  B_y = K_y / (C_y D_y)
+                         F_y0 = D_y sin(C_y atan(B_y alpha_y - E_y (B_y alpha_y - atan(B_y alpha_y)))) + S_Vy
+        pure longitud.   S_Hx = (p_Hx1 + p_Hx2 dfz) L_Hx,  kappa_x = kappa + S_Hx
+                         S_Vx = Fz (p_Vx1 + p_Vx2 dfz) L_Vx L_mux mu
+                         mu_x = (p_Dx1 + p_Dx2 dfz) L_mux mu,  D_x = mu_x Fz,  C_x = p_Cx1 L_Cx
+                         E_x  = min(1, (p_Ex1 + p_Ex2 dfz + p_Ex3 dfz^2) (1 - p_Ex4 sgn(kappa_x)) L_Ex)
+                         K_x  = Fz (p_Kx1 + p_Kx2 dfz) exp(p_Kx3 dfz) L_Kx,  B_x = K_x / (C_x D_x)
+                         F_x0 = D_x sin(C_x atan(B_x kappa_x - E_x (B_x kappa_x - atan(B_x kappa_x)))) + S_Vx
+        combined         alpha_S = tan(alpha) + r_Hx1,  B_xa = r_Bx1 cos(atan(r_Bx2 kappa)) L_xal
+                         E_xa = min(1, r_Ex1 + r_Ex2 dfz),  g(z) = cos(r_Cx1 atan(B_xa z - E_xa (B_xa z - atan(B_xa z))))
+                         F_x = F_x0 g(alpha_S) / g(r_Hx1)
+                         kappa_S = kappa + S_Hyk,  S_Hyk = r_Hy1 + r_Hy2 dfz
+                         B_yk = r_By1 cos(atan(r_By2 (tan(alpha) - r_By3))) L_yka,  E_yk = min(1, r_Ey1 + r_Ey2 dfz)
+                         h(z) = cos(r_Cy1 atan(B_yk z - E_yk (B_yk z - atan(B_yk z))))
+                         S_Vyk = mu_y Fz (r_Vy1 + r_Vy2 dfz) cos(atan(r_Vy4 tan(alpha))) sin(r_Vy5 atan(r_Vy6 kappa)) L_Vyk
+                         F_y = F_y0 h(kappa_S) / h(S_Hyk) + S_Vyk
+
+    ``E`` is clamped at 1 (MF 5.2 requires ``E <= 1``; :func:`ltplan.tir.read_tir` warns when a
+    file's ``E`` exceeds 1 within its load range).  A force whose combined-slip set is absent
+    (``rbx1`` / ``rby1`` is None) is reduced onto the friction ellipse
+    ``(F_x0 / D_x)^2 + (F_y0 / D_y)^2 <= 1`` instead.  Field names are the MF names in lower case
+    (``pcy1`` = PCY1, ``lmuy`` = LMUY, ...).  ``notes`` and ``unmodelled_description`` carry what
+    reading the ``.tir`` file converted and what ltplan ignores in it.
     """
 
     name: str
@@ -77,6 +111,47 @@ class MagicFormulaTyre:
     lky: float = 1.0
     lkx: float = 1.0
     lfzo: float = 1.0
+    # shift, asymmetry and higher-order pure-slip terms
+    pey3: float = 0.0
+    phy1: float = 0.0
+    phy2: float = 0.0
+    pvy1: float = 0.0
+    pvy2: float = 0.0
+    pex3: float = 0.0
+    pex4: float = 0.0
+    phx1: float = 0.0
+    phx2: float = 0.0
+    pvx1: float = 0.0
+    pvx2: float = 0.0
+    # combined-slip refinements (used only with their set)
+    rex1: float = 0.0
+    rex2: float = 0.0
+    rhx1: float = 0.0
+    rey1: float = 0.0
+    rey2: float = 0.0
+    rhy1: float = 0.0
+    rhy2: float = 0.0
+    rvy1: float = 0.0
+    rvy2: float = 0.0
+    rvy4: float = 0.0
+    rvy5: float = 0.0
+    rvy6: float = 0.0
+    # scaling factors
+    lcx: float = 1.0
+    lmux: float = 1.0
+    lex: float = 1.0
+    lhx: float = 1.0
+    lvx: float = 1.0
+    lcy: float = 1.0
+    lmuy: float = 1.0
+    ley: float = 1.0
+    lhy: float = 1.0
+    lvy: float = 1.0
+    lxal: float = 1.0
+    lyka: float = 1.0
+    lvyka: float = 1.0
+    notes: tuple[str, ...] = field(default=(), compare=False, repr=False)
+    unmodelled_description: str = field(default="", compare=False, repr=False)
 
     # -- pure slip --------------------------------------------------------------------------
     def dfz(self, fz):
@@ -85,11 +160,15 @@ class MagicFormulaTyre:
         return (fz - fz0) / fz0
 
     def peak_lateral_mu(self, fz, mu=1.0):
-        """Lateral friction mu_y = (p_Dy1 + p_Dy2 dfz) lambda_mu: the paper's peak law (eq. 7)."""
-        return (self.pdy1 + self.pdy2 * self.dfz(fz)) * mu
+        """Lateral friction mu_y = (p_Dy1 + p_Dy2 dfz) lambda_muy mu: the paper's peak law (eq. 7)."""
+        return (self.pdy1 + self.pdy2 * self.dfz(fz)) * (self.lmuy * mu)
+
+    def peak_longitudinal_mu(self, fz, mu=1.0):
+        """Longitudinal friction mu_x = (p_Dx1 + p_Dx2 dfz) lambda_mux mu."""
+        return (self.pdx1 + self.pdx2 * self.dfz(fz)) * (self.lmux * mu)
 
     def cornering_stiffness(self, fz, mu=1.0):
-        """K_y(Fz) = p_Ky1 Fz0 sin(2 atan(Fz / (p_Ky2 Fz0))) lambda_Ky [N/rad]."""
+        """K_y(Fz) = p_Ky1 Fz0' sin(2 atan(Fz / (p_Ky2 Fz0'))) lambda_Ky [N/rad] (independent of mu)."""
         fz0 = self.fz0 * self.lfzo
         return self.pky1 * fz0 * ca.sin(2 * ca.atan(fz / (self.pky2 * fz0))) * self.lky
 
@@ -99,74 +178,88 @@ class MagicFormulaTyre:
         return fz * (self.pkx1 + self.pkx2 * d) * ca.exp(self.pkx3 * d) * self.lkx
 
     def fy_pure(self, alpha, fz, mu=1.0):
-        """Pure-slip lateral force [N] for slip angle alpha [rad] and load fz [N] (fz > 0)."""
-        c = self.pcy1
+        """Pure-slip lateral force F_y0 [N] for slip angle alpha [rad] and load fz [N] (fz > 0)."""
+        dfz = self.dfz(fz)
+        c = self.pcy1 * self.lcy
         d = self.peak_lateral_mu(fz, mu) * fz
-        e = self.pey1 + self.pey2 * self.dfz(fz)
+        x = ca.tan(alpha) + (self.phy1 + self.phy2 * dfz) * self.lhy
+        e = ca.fmin((self.pey1 + self.pey2 * dfz) * (1 - self.pey3 * ca.sign(x)) * self.ley, 1.0)
         b = self.cornering_stiffness(fz) / (c * d + 1e-9)
-        x = ca.tan(alpha)
         bx = b * x
-        return d * ca.sin(c * ca.atan(bx - e * (bx - ca.atan(bx))))
+        s_v = fz * (self.pvy1 + self.pvy2 * dfz) * self.lvy * (self.lmuy * mu)
+        return d * ca.sin(c * ca.atan(bx - e * (bx - ca.atan(bx)))) + s_v
 
     def fx_pure(self, kappa, fz, mu=1.0):
-        """Pure-slip longitudinal force [N] for slip ratio kappa [-] and load fz [N] (fz > 0)."""
-        c = self.pcx1
-        d = (self.pdx1 + self.pdx2 * self.dfz(fz)) * mu * fz
-        e = self.pex1 + self.pex2 * self.dfz(fz)
+        """Pure-slip longitudinal force F_x0 [N] for slip ratio kappa [-] and load fz [N] (fz > 0)."""
+        dfz = self.dfz(fz)
+        c = self.pcx1 * self.lcx
+        d = self.peak_longitudinal_mu(fz, mu) * fz
+        k = kappa + (self.phx1 + self.phx2 * dfz) * self.lhx
+        e = ca.fmin((self.pex1 + self.pex2 * dfz + self.pex3 * dfz * dfz)
+                    * (1 - self.pex4 * ca.sign(k)) * self.lex, 1.0)
         b = self.longitudinal_stiffness(fz) / (c * d + 1e-9)
-        bk = b * kappa
-        return d * ca.sin(c * ca.atan(bk - e * (bk - ca.atan(bk))))
+        bk = b * k
+        s_v = fz * (self.pvx1 + self.pvx2 * dfz) * self.lvx * (self.lmux * mu)
+        return d * ca.sin(c * ca.atan(bk - e * (bk - ca.atan(bk)))) + s_v
 
     # -- combined slip ----------------------------------------------------------------------
     def combined(self, alpha, kappa, fz, mu=1.0):
-        """Combined-slip forces (Fx, Fy) [N]; MF 5.2 weighting functions G_xa, G_yk.
+        """Combined-slip forces (Fx, Fy) [N]; MF 5.2 weighting functions G_xa, G_yk (class docstring).
 
         Wheel lift: loads below zero give zero force (the caller flags the lift).
         """
         fz_pos = ca.fmax(fz, 0.0)
         fx0 = self.fx_pure(kappa, fz_pos, mu)
         fy0 = self.fy_pure(alpha, fz_pos, mu)
-        if self.rbx1 is None:
-            # friction-ellipse fallback: scale both so that (Fx/Dx)^2 + (Fy/Dy)^2 <= 1
-            dx = self.pdx1 * mu * fz_pos + 1e-6
+        if self.rbx1 is None or self.rby1 is None:
+            # friction-ellipse reduction for a force without its combined-slip set
+            dx = self.peak_longitudinal_mu(fz_pos, mu) * fz_pos + 1e-6
             dy = self.peak_lateral_mu(fz_pos, mu) * fz_pos + 1e-6
             ratio = ca.sqrt((fx0 / dx) ** 2 + (fy0 / dy) ** 2)
             scale = ca.if_else(ratio > 1, 1 / ratio, 1)
-            return fx0 * scale, fy0 * scale
-        b_xa = self.rbx1 * ca.cos(ca.atan(self.rbx2 * kappa))
-        g_xa = ca.cos(self.rcx1 * ca.atan(b_xa * alpha))
-        b_yk = self.rby1 * ca.cos(ca.atan(self.rby2 * (alpha - self.rby3)))
-        g_yk = ca.cos(self.rcy1 * ca.atan(b_yk * kappa))
-        return fx0 * g_xa, fy0 * g_yk
+        dfz = self.dfz(fz_pos)
+        tan_alpha = ca.tan(alpha)
+        if self.rbx1 is None:
+            fx = fx0 * scale
+        else:
+            b_xa = self.rbx1 * ca.cos(ca.atan(self.rbx2 * kappa)) * self.lxal
+            e_xa = ca.fmin(self.rex1 + self.rex2 * dfz, 1.0)
+            fx = fx0 * (_weight(self.rcx1, b_xa, e_xa, tan_alpha + self.rhx1)
+                        / _weight(self.rcx1, b_xa, e_xa, self.rhx1))
+        if self.rby1 is None:
+            fy = fy0 * scale
+        else:
+            s_hyk = self.rhy1 + self.rhy2 * dfz
+            b_yk = self.rby1 * ca.cos(ca.atan(self.rby2 * (tan_alpha - self.rby3))) * self.lyka
+            e_yk = ca.fmin(self.rey1 + self.rey2 * dfz, 1.0)
+            s_vyk = (self.peak_lateral_mu(fz_pos, mu) * fz_pos * (self.rvy1 + self.rvy2 * dfz)
+                     * ca.cos(ca.atan(self.rvy4 * tan_alpha))
+                     * ca.sin(self.rvy5 * ca.atan(self.rvy6 * kappa)) * self.lvyka)
+            fy = fy0 * (_weight(self.rcy1, b_yk, e_yk, kappa + s_hyk)
+                        / _weight(self.rcy1, b_yk, e_yk, s_hyk)) + s_vyk
+        return fx, fy
 
     # -- construction -----------------------------------------------------------------------
     @classmethod
     def from_tir(cls, path: str | Path) -> "MagicFormulaTyre":
-        """Read a ``.tir`` property file (see :mod:`ltplan.tir` for conventions)."""
-        from .tir import read_tir
+        """Read a ``.tir`` property file (see :mod:`ltplan.tir` for conventions and checks)."""
+        from .tir import describe_unmodelled, read_tir
 
         data = read_tir(path)
-        c = {k.upper(): v for k, v in data.coefficients.items()}
-
-        def opt(key):
-            return c.get(key)
-
+        c = data.coefficients
+        special = {"name", "fz0", "unloaded_radius_m", "notes", "unmodelled_description"}
+        values = {f.name: c[f.name.upper()] for f in fields(cls)
+                  if f.name not in special and f.name.upper() in c}
         return cls(
-            name=Path(path).stem,
-            fz0=c["FNOMIN"], unloaded_radius_m=c.get("UNLOADED_RADIUS", 0.0),
-            pcy1=c["PCY1"], pdy1=c["PDY1"], pdy2=c.get("PDY2", 0.0), pey1=c.get("PEY1", 0.0),
-            pey2=c.get("PEY2", 0.0), pky1=c["PKY1"], pky2=c["PKY2"],
-            pcx1=c["PCX1"], pdx1=c["PDX1"], pdx2=c.get("PDX2", 0.0), pex1=c.get("PEX1", 0.0),
-            pex2=c.get("PEX2", 0.0), pkx1=c["PKX1"], pkx2=c.get("PKX2", 0.0), pkx3=c.get("PKX3", 0.0),
-            rbx1=opt("RBX1"), rbx2=opt("RBX2"), rcx1=opt("RCX1"), rby1=opt("RBY1"), rby2=opt("RBY2"),
-            rby3=opt("RBY3"), rcy1=opt("RCY1"),
-            lky=c.get("LKY", 1.0), lkx=c.get("LKX", 1.0), lfzo=c.get("LFZO", 1.0),
+            name=Path(path).stem, fz0=c["FNOMIN"], unloaded_radius_m=c.get("UNLOADED_RADIUS", 0.0),
+            notes=data.notes, unmodelled_description=describe_unmodelled(data), **values,
         )
 
     def fit_simplified(self, fz_range_N: tuple[float, float], n_points: int = 60) -> "SimplifiedTyre":
         """Least-squares fit of C(Fz) = c1 Fz + c2 Fz^2 to K_y(Fz) over ``fz_range_N`` (eq. 7, F5).
 
-        The peak law of the simplified tyre is this tyre's (p_Dy1, p_Dy2, Fz0).
+        The peak law of the simplified tyre is this tyre's (p_Dy1 lambda_muy, p_Dy2 lambda_muy, Fz0').
+        Shift terms are not carried over: eq. 7 is odd in alpha.
         """
         lo, hi = fz_range_N
         if not (0 < lo < hi):
@@ -178,7 +271,8 @@ class MagicFormulaTyre:
         fit = basis @ np.array([c1, c2])
         rel = np.abs(fit - k) / k
         return SimplifiedTyre(
-            c1=float(c1), c2=float(c2), pdy1=self.pdy1, pdy2=self.pdy2, fz0=self.fz0 * self.lfzo,
+            c1=float(c1), c2=float(c2), pdy1=self.pdy1 * self.lmuy, pdy2=self.pdy2 * self.lmuy,
+            fz0=self.fz0 * self.lfzo,
             fit_range_N=(float(lo), float(hi)), fit_max_rel_error=float(rel.max()),
             fit_rms_rel_error=float(np.sqrt(np.mean(rel**2))),
         )

@@ -17,6 +17,17 @@ required except ``[vehicle]`` text fields and ``[tyre].friction_mu``; unknown ke
                   friction_mu (road friction, default 1.0)
 
 The presets ``suv``, ``sedan`` and ``van`` live in ``ltplan/data/vehicles``; each cites its source.
+
+Roll stiffness and damping are the suspension's, per axle, about the roll axis: springs and
+anti-roll bars (stiffness) and dampers (damping).  They do not include the tyres' vertical or
+lateral compliance, which the models do not represent (the wheels do not deflect vertically), so
+a vehicle measured as a whole (suspension and tyres in series) should be given its measured
+total roll stiffness here, knowing that the tyre share is then lumped into the suspension.  The
+presets give suspension-only values (CommonRoad: springs and anti-roll bars; SUV: assumed).
+
+Loading a vehicle reads its tyre file: what the reader converted (sign convention, units, clamped
+curvature, ...) is in ``tyre.notes`` and what ltplan ignores in the file in
+``tyre.unmodelled_description``; :meth:`VehicleParams.describe` prints both.
 """
 
 from __future__ import annotations
@@ -250,7 +261,13 @@ class VehicleParams:
         head.append(f"tyre: {self.tyre.name}")
         width = max(len(r[0]) for r in rows)
         body = [f"  {label:<{width}}  {value:>12.6g}  {unit}" for label, value, unit in rows]
-        return "\n".join(head + body)
+        tail = []
+        if self.tyre.notes:
+            tail.append(f"tyre file notes ({self.tyre.name}):")
+            tail += [f"  - {note}" for note in self.tyre.notes]
+        if self.tyre.unmodelled_description:
+            tail.append(f"tyre coefficients: {self.tyre.unmodelled_description}")
+        return "\n".join(head + body + tail)
 
 
 # -- files ----------------------------------------------------------------------------------
