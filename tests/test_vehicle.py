@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from pathlib import Path
 
 import pytest
 
@@ -223,3 +224,41 @@ def test_bad_cg_height_factor(suv):
     """A non-positive CG-height factor is an InputError, not a silently inverted vehicle."""
     with pytest.raises(InputError, match="must be a positive number"):
         suv.with_cg_height_factor(0.0)
+
+
+# -- tyres of the presets -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, tyre", [("suv", "passenger_car"), ("sedan", "commonroad"), ("van", "commonroad")])
+def test_preset_tyres(name, tyre):
+    """The SUV keeps passenger_car.tir; sedan and van use the tyre of the CommonRoad vehicles they cite."""
+    vehicle = load_vehicle(name)
+    assert vehicle.tyre.name == tyre
+    text = preset_path(name).read_text(encoding="utf-8")
+    assert re.search(rf'^file\s*=\s*"{tyre}\.tir"', text, re.MULTILINE)
+
+
+def test_describe_shows_tyre_notes_and_unmodelled(tmp_path):
+    """Loading a vehicle surfaces what its tyre file needed (notes) and what ltplan ignores in it."""
+    tyre = tmp_path / "bus.tir"
+    tyre.write_text((Path(__file__).parent / "data" / "tyres" / "mf_185_80R14.tir").read_text())
+    path = tmp_path / "car.toml"
+    path.write_text(preset_path("suv").read_text(encoding="utf-8")
+                    .replace('file = "passenger_car.tir"', 'file = "bus.tir"'), encoding="utf-8")
+    vehicle = load_vehicle(path)
+    assert any("ISO W-axis" in note for note in vehicle.tyre.notes)
+    text = vehicle.describe()
+    assert "tyre file notes (bus):" in text and "ISO W-axis" in text
+    assert "tyre coefficients: ltplan models Magic Formula 5.2" in text
+    assert "camber terms (PDX3" in text and "aligning moment Mz" in text
+    plain = load_vehicle("suv").describe()
+    assert "tyre file notes" not in plain  # passenger_car.tir needs no conversion
+    assert "passenger_car.tir has no further non-zero coefficients" in plain
+
+
+def test_vehicle_format_says_what_roll_stiffness_includes():
+    """The format documentation states that roll stiffness/damping exclude tyre compliance."""
+    import ltplan.vehicle as module
+
+    doc = " ".join(module.__doc__.split())
+    assert "Roll stiffness and damping are the suspension's" in doc
+    assert "do not include the tyres' vertical or lateral compliance" in doc
