@@ -351,7 +351,12 @@ class SimplifiedTyre:
 # ------------------------------------------------------------------------------------------
 
 def load_tyre(spec: str | Path, relative_to: Path | None = None) -> MagicFormulaTyre:
-    """A tyre from a preset name (``passenger_car``) or a ``.tir`` path."""
+    """A tyre from a preset name (``passenger_car``, ``commonroad``) or a ``.tir`` path.
+
+    The returned tyre's ``notes`` list what reading the file converted, and its
+    ``unmodelled_description`` what ltplan ignores in it; :class:`ltplan.tir.TyreFileWarning`
+    is issued when the forces differ from the file's (E clamped, MF 6.x read as 5.2).
+    """
     text = str(spec)
     if text in TYRE_PRESETS:
         return MagicFormulaTyre.from_tir(preset_tyre_path(text))
