@@ -37,6 +37,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -267,6 +268,10 @@ def _first_errors(stderr: str, max_lines: int = 6) -> str:
     return "\n".join(["  " + ln for ln in picked] + ([f"  ... ({more} more lines)"] if more > 0 else []))
 
 
+#: Serialises code generation (it changes the working directory); compilers run in parallel.
+_GENERATE_LOCK = threading.Lock()
+
+
 def _compile(generate, name: str, progress: Progress | None) -> CompiledLibrary:
     cc = _compiler()
     report = _reporter(progress)
@@ -277,12 +282,13 @@ def _compile(generate, name: str, progress: Progress | None) -> CompiledLibrary:
     if not argv0:
         raise CompileError(name, cc, "$CC is empty")
     with tempfile.TemporaryDirectory(prefix="ltplan-cg-") as tmp:
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)  # CasADi writes generated code into the working directory
-            generate(f"{name}.c")
-        finally:
-            os.chdir(cwd)
+        with _GENERATE_LOCK:  # the working directory is the process's: one generation at a time
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)  # CasADi writes generated code into the working directory
+                generate(f"{name}.c")
+            finally:
+                os.chdir(cwd)
         src = Path(tmp) / f"{name}.c"
         text = src.read_bytes()
         source_kb = len(text) // 1024

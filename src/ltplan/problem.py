@@ -196,8 +196,11 @@ class PlannerProblem:
         # output tracking (8): y = [y_e - y_ref, v - v_ref, v - zeta] at nodes 1..N
         y = ca.vertcat(xn[ix["y_e"]] - ref[0], xn[ix["v"]] - ref[1], xn[ix["v"]] - xn[ix["zeta"]])
         res.append(ca.sqrt(ca.DM(cfg.weights.q)) * y)
+        g_out, res_out = ca.vertcat(*g), ca.vertcat(*res)
+        if sym is ca.SX:  # share the subexpressions built twice (e.g. the wheel loads in f and outputs)
+            g_out, res_out = ca.cse(g_out), ca.cse(res_out)
         fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs, p_veh],
-                         [ca.vertcat(*g), ca.vertcat(*res)],
+                         [g_out, res_out],
                          ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs", "veh"], ["g", "res"])
         if sym is ca.SX:
             self._bounds = (lb, ub)

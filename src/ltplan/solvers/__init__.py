@@ -19,7 +19,9 @@ protocol, plus one line in :data:`_REGISTRY` (or a call of :func:`register_solve
 from __future__ import annotations
 
 import importlib
+import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 
 #: Back-end name -> "module:class" (imported when first used, so listing them imports nothing).
 _REGISTRY: dict[str, str] = {
@@ -32,6 +34,7 @@ _REGISTRY: dict[str, str] = {
 #: with the same configuration and options re-uses the built (and compiled) solver.
 _BUILT: "OrderedDict[tuple, object]" = OrderedDict()
 _MAX_BUILT = 24
+_BUILT_LOCK = threading.Lock()
 
 
 def available_solvers() -> tuple[str, ...]:
@@ -56,15 +59,26 @@ def _factory(name: str):
 def make_backend(problem, options):
     """The back end ``options.solver`` for ``problem``, built once per (configuration, options)."""
     key = (problem.config, options)
-    backend = _BUILT.get(key)
-    if backend is None:
-        backend = _factory(options.solver)(problem, options)
+    with _BUILT_LOCK:
+        backend = _BUILT.get(key)
+        if backend is not None:
+            _BUILT.move_to_end(key)
+            return backend
+    backend = _factory(options.solver)(problem, options)
+    with _BUILT_LOCK:
         _BUILT[key] = backend
         if len(_BUILT) > _MAX_BUILT:
             _BUILT.popitem(last=False)
-    else:
-        _BUILT.move_to_end(key)
     return backend
 
 
-__all__ = ["available_solvers", "make_backend", "register_solver"]
+def prebuild(pairs, workers: int = 2) -> list:
+    """Build the back ends of several ``(problem, options)`` pairs at once, so that their C
+    compiles (:mod:`ltplan.codegen`) run in parallel on ``workers`` threads; later
+    :func:`make_backend` calls for the same pairs return them at once."""
+    pairs = list(dict.fromkeys((p, o) for p, o in pairs))  # each pair once, in order
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        return list(pool.map(lambda pair: make_backend(*pair), pairs))
+
+
+__all__ = ["available_solvers", "make_backend", "prebuild", "register_solver"]
