@@ -13,7 +13,9 @@ The working set (see ``docs/api.md``):
   :class:`SolverOptions` (the solver: back end, limits, code generation, warm start);
 - :class:`Planner` (receding horizon with warm start and a fallback chain), :func:`simulate`,
   :class:`SimLog`, :class:`EightDofPlant` (closed loop on the 8-DOF vehicle);
-- :func:`available_solvers` (the registered solver back ends).
+- :func:`available_solvers` (the registered solver back ends);
+- for scenarios written in code: :class:`Obstacle`, :class:`StraightRoad`, :class:`SegmentRoad`
+  (``SegmentRoad.curve``), :class:`SplineRoad`, :class:`VehicleParams`.
 
 Everything else is private by convention; the modules are documented for those who extend
 ltplan (a planner model: :mod:`ltplan.models.traits`; a solver back end: :mod:`ltplan.solvers`).
@@ -40,6 +42,10 @@ _PUBLIC = {
     "SimLog": "ltplan.simulation",
     "EightDofPlant": "ltplan.closedloop",
     "available_solvers": "ltplan.solvers",
+    "Obstacle": "ltplan.obstacles",
+    "StraightRoad": "ltplan.road",
+    "SegmentRoad": "ltplan.road",
+    "SplineRoad": "ltplan.road",
 }
 
 __all__ = sorted(_PUBLIC) + ["__version__"]
