@@ -246,6 +246,10 @@ function draw() {
   $('time').textContent = 't = ' + t.toFixed(2) + ' / ' + tMax.toFixed(2) + ' s';
   drawCursors();
 }
+function tickLabel(v, step) {  // v rounded to the decimals of the tick step
+  var d = Math.max(0, Math.min(10, -Math.floor(Math.log10(step) + 1e-9)));
+  return Math.abs(v) < step * 1e-6 ? '0' : v.toFixed(d);
+}
 function niceStep(x) {
   var e = Math.pow(10, Math.floor(Math.log10(x))), m = x / e;
   return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * e;
@@ -299,17 +303,19 @@ function renderPlots() {
     pl.X = X; pl.Y = Y;
     ctx.fillStyle = '#fff'; ctx.fillRect(0, 0, w, h);
     ctx.font = '10px sans-serif'; ctx.fillStyle = '#444'; ctx.strokeStyle = '#eee'; ctx.lineWidth = 1;
-    var st = niceStep((hi - lo) / 4), v;
+    var st = niceStep((hi - lo) / 4), v, k;
     ctx.textAlign = 'right';
-    for (v = Math.ceil(lo / st) * st; v <= hi; v += st) {
+    for (k = Math.ceil(lo / st); k * st <= hi; k++) {  // ticks at integer multiples: no drift
+      v = k * st;
       ctx.beginPath(); ctx.moveTo(PAD.l, Y(v)); ctx.lineTo(w - PAD.r, Y(v)); ctx.stroke();
-      ctx.fillText(+v.toPrecision(6) + '', PAD.l - 4, Y(v) + 3);
+      ctx.fillText(tickLabel(v, st), PAD.l - 4, Y(v) + 3);
     }
     var ts = niceStep((tMax - tMin) / 8 || 1);
     ctx.textAlign = 'center';
-    for (v = Math.ceil(tMin / ts) * ts; v <= tMax + 1e-9; v += ts) {
+    for (k = Math.ceil(tMin / ts); k * ts <= tMax + 1e-9; k++) {
+      v = k * ts;
       ctx.beginPath(); ctx.moveTo(X(v), PAD.t); ctx.lineTo(X(v), h - PAD.b); ctx.stroke();
-      ctx.fillText(+v.toPrecision(6) + '', X(v), h - PAD.b + 12);
+      ctx.fillText(tickLabel(v, ts), X(v), h - PAD.b + 12);
     }
     ctx.strokeStyle = '#999'; ctx.strokeRect(PAD.l, PAD.t, w - PAD.l - PAD.r, h - PAD.t - PAD.b);
     ctx.textAlign = 'left'; ctx.font = 'bold 11px sans-serif'; ctx.fillStyle = '#222';
