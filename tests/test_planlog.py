@@ -10,7 +10,8 @@ import pytest
 
 from ltplan.csvlog import read_csv
 from ltplan.errors import InputError
-from ltplan.planlog import plans_path, read_plans, road_fingerprint, road_polylines, write_plans
+from ltplan.planlog import (plans_path, read_plans, road_fingerprint, road_polylines, write_plans,
+                            write_run_plans)
 from ltplan.planner import Planner
 from ltplan.road import SegmentRoad
 from ltplan.runner import run_to_dir
@@ -29,9 +30,7 @@ def make_run(out, scenario="paper", model="particle", duration=3.0, label=None, 
     planner = Planner(vehicle, sc.planner)
     res = run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", plots=False, planner=planner)
     if side:
-        write_plans(res.log, planner.model.state_names, sc.road, plans_path(res.csv_path),
-                    y_edges=(sc.y_right_edge_m, sc.y_left_edge_m), y_ref=sc.y_ref_m, vehicle=vehicle,
-                    obstacles=sc.obstacles)
+        write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
     return res.csv_path, res.log, sc
 
 

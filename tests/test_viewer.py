@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import json
 import re
 import shutil
@@ -16,7 +17,7 @@ import pytest
 
 from ltplan.csvlog import read_csv, write_csv
 from ltplan.errors import InputError
-from ltplan.planlog import plans_path, read_plans, write_plans
+from ltplan.planlog import plans_path, read_plans, write_run_plans
 from ltplan.planner import Planner
 from ltplan.runner import run_to_dir
 from ltplan.scenario import load_scenario
@@ -35,9 +36,7 @@ def make_run(out, scenario="paper", model="particle", duration=3.0, horizon=10, 
     planner = Planner(vehicle, sc.planner)
     res = run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", plots=False, planner=planner)
     if side:
-        write_plans(res.log, planner.model.state_names, sc.road, plans_path(res.csv_path),
-                    y_edges=(sc.y_right_edge_m, sc.y_left_edge_m), y_ref=sc.y_ref_m, vehicle=vehicle,
-                    obstacles=sc.obstacles)
+        write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
     return res.csv_path
 
 
@@ -219,9 +218,7 @@ CHROMEDRIVER = shutil.which("chromedriver") or ("/usr/bin/chromedriver" if Path(
 
 
 def _browser_skip_reason() -> str:
-    try:
-        import selenium  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("selenium") is None:
         return "selenium is not installed (pip install selenium)"
     if not CHROMIUM or not CHROMEDRIVER:
         return "no headless Chromium here (apt-get install chromium chromium-driver)"
@@ -329,3 +326,27 @@ def test_view_through_the_ltplan_cli(short_runs, tmp_path, monkeypatch, capsys):
     assert len(err) == 1 and err[0].startswith("ltplan: error: curve_particle.csv: road: is a different road")
     assert cli.main(["view", str(short_runs[0]), "--video", str(tmp_path / "x.webm")]) == 2
     assert "--video" in capsys.readouterr().err
+
+
+def test_paper_viewers_group_the_experiments(short_runs, tmp_path):
+    from types import SimpleNamespace as NS
+
+    from ltplan.viewer.paper import write_paper_viewers
+
+    for p in short_runs:
+        for f in (p, plans_path(p), p.with_name(f"{p.stem}_summary.json")):
+            shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "empty.csv").write_text(short_runs[0].read_text().splitlines()[0] + "\n")  # interrupted at once
+    a, b = (p.name for p in short_runs)
+    res = NS(out_dir=tmp_path,
+             runs=[NS(experiment="exp2", label="particle", csv=a), NS(experiment="exp2", label="new 0.95 h_cg", csv=b),
+                   NS(experiment="exp2", label="kinematic", csv="empty.csv"),
+                   NS(experiment="exp3", label="particle", csv="missing.csv")],
+             closed_loop=[NS(horizon=13, planner_label="new", cg_factor=1.05, csv=b),
+                          NS(horizon=13, planner_label="particle", cg_factor=1.05, csv=a)])
+    written = write_paper_viewers(res)
+    assert [p.name for _, p in written] == ["viewer_exp2.html", "viewer_exp5_N13.html"]
+    exp2 = embedded(written[0][1].read_text())
+    assert [r["name"] for r in exp2["runs"]] == ["particle", "new 0.95 h_cg"]
+    assert exp2["title"] == written[0][0] and "Experiment 2" in exp2["title"]
+    assert [r["name"] for r in embedded(written[1][1].read_text())["runs"]] == ["new 1.05 h_cg", "particle 1.05 h_cg"]

@@ -35,7 +35,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["FORMAT_VERSION", "PlanFile", "plans_path", "read_plans", "road_fingerprint", "road_polylines",
-           "write_plans"]
+           "write_plans", "write_run_plans"]
 
 #: Version of the side file's layout (``meta["format"]``).
 FORMAT_VERSION = 1
@@ -139,6 +139,15 @@ def write_plans(log, model_state_names: Sequence[str], road, path: str | Path, *
     with path.open("wb") as fh:
         np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays, **lines)
     return path
+
+
+def write_run_plans(log, model_state_names: Sequence[str], scenario, vehicle, csv_path: str | Path) -> Path:
+    """:func:`write_plans` for a run of ``scenario`` (:class:`ltplan.scenario.Scenario`) with
+    ``vehicle``, next to its CSV ``csv_path`` (:func:`plans_path`): the scenario's road, edges,
+    lane centre and obstacles."""
+    return write_plans(log, model_state_names, scenario.road, plans_path(csv_path),
+                       y_edges=(scenario.y_right_edge_m, scenario.y_left_edge_m), y_ref=scenario.y_ref_m,
+                       vehicle=vehicle, obstacles=scenario.obstacles)
 
 
 @dataclass
