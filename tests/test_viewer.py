@@ -110,6 +110,19 @@ def test_a_plain_csv_still_animates_without_plans(short_runs, tmp_path):
     np.testing.assert_allclose(data["road"]["centre"][1], 0.0, atol=1e-2)
 
 
+def test_obstacles_follow_the_road_heading_with_or_without_a_side_file(tmp_path):
+    curve = make_run(tmp_path, "curve", "particle", 4.0, s0=100.0)  # passes the stopped car (s = 160 m) on the arc
+    plain = tmp_path / "plain.csv"
+    shutil.copy(curve, plain)
+    sc = load_scenario("curve")
+    with_side, without = (page_data(load_runs([p]))["runs"][0]["obstacles"][0] for p in (curve, plain))
+    expected = float(sc.road.heading(160.0))
+    assert expected > 0.5  # well into the arc
+    np.testing.assert_allclose(with_side["heading"], expected, atol=2e-4)
+    np.testing.assert_allclose(without["heading"], expected, atol=5e-3)
+    assert with_side["size"] == [4.8, 1.9] and with_side["size_known"] and not without["size_known"]
+
+
 def test_runs_on_different_roads_are_refused(short_runs, tmp_path):
     curve = make_run(tmp_path, "curve", "particle", 3.0, s0=60.0)  # s 60-120 m: overlaps the arc start
     with pytest.raises(InputError, match=r"curve_particle.csv: road: is a different road from that of "

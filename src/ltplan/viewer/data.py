@@ -303,13 +303,18 @@ def _road(runs: Sequence[RunData]) -> dict:
 
 
 def _obstacle_headings(run: RunData, j: int) -> np.ndarray:
-    """Obstacle ``j``'s heading per step [rad]: the path heading at its arc length (side file's
-    road), or 0 without a side file (straight roads along x)."""
+    """Obstacle ``j``'s heading per step [rad]: the path heading at its arc length, from the side
+    file's road, or else from the run's own path heading ``heading - psi_e`` at the nearest
+    logged arc lengths (held constant beyond them)."""
     s = run.columns.get(f"obs{j}_s")
-    if run.plans is None or s is None:
+    if s is None:
         return np.zeros(run.n_steps)
-    rd = run.plans.road
-    return np.interp(s, rd["road_s"], rd["road_heading"])
+    if run.plans is not None:
+        rd = run.plans.road
+        return np.interp(s, rd["road_s"], rd["road_heading"])
+    c = run.columns
+    order = np.argsort(c["s"])
+    return np.interp(s, c["s"][order], np.unwrap((c["heading"] - c["psi_e"])[order]))
 
 
 def page_data(runs: Sequence[RunData], title: str = "") -> dict:
@@ -342,7 +347,7 @@ def page_data(runs: Sequence[RunData], title: str = "") -> dict:
         if r.ego_size_m is None:
             notes.append(f"vehicle size unknown: drawn {DEFAULT_SIZE_M[0]:g} x {DEFAULT_SIZE_M[1]:g} m")
         if r.plans is None:
-            notes.append("no plan side file: no predictions")
+            notes.append("no plan side file: no predictions" + (", obstacles drawn at the default size" if obstacles else ""))
         elif any(not o["size_known"] for o in obstacles):
             notes.append("obstacle size unknown: drawn at the default size")
         if r.closed_loop and r.plans is None:
