@@ -144,3 +144,14 @@ def test_bad_side_files_are_one_line_input_errors(curve_run, tmp_path):
             read_plans(tmp_path / exc_text)
         except InputError as exc:
             assert "\n" not in str(exc)
+
+
+def test_a_run_interrupted_before_its_first_step_writes_an_empty_side_file(curve_run, tmp_path):
+    from types import SimpleNamespace
+
+    _, log, sc = curve_run
+    empty = SimpleNamespace(plans=[], planner="particle", horizon=HORIZON)
+    path = write_plans(empty, ["v", "psi_e", "y_e", "s", "x_t", "zeta"], sc.road, tmp_path / "e_plans.npz")
+    pf = read_plans(path)
+    assert pf.steps == 0 and pf.plans["plan_x"].shape == (0, 0)
+    assert pf.fingerprint == road_fingerprint(road_polylines(sc.road))

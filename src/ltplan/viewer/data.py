@@ -44,8 +44,10 @@ CHANNELS = (
     ("yaw_rate", "yaw rate", "rad/s", [("yaw_rate", "")]),
     ("lat_acc", "lateral acceleration", "m/s^2", [("lat_acc", "")]),
     ("steer", "steering (road-wheel angle)", "rad", [("steer", "")]),
-    ("Fz", "wheel loads", "N", [("Fz_fl", "fl"), ("Fz_fr", "fr"), ("Fz_rl", "rl"), ("Fz_rr", "rr")]),
+    ("Fz", "wheel loads (planner model)", "N", [("Fz_fl", "fl"), ("Fz_fr", "fr"), ("Fz_rl", "rl"), ("Fz_rr", "rr")]),
     ("friction", "friction use", "-", [("friction_use_f", "front"), ("friction_use_r", "rear")]),
+    ("plant_Fz", "wheel loads, 8-DOF vehicle (closed loop)", "N",
+     [("plant_Fz_fl", "fl"), ("plant_Fz_fr", "fr"), ("plant_Fz_rl", "rl"), ("plant_Fz_rr", "rr")]),
     ("track_y_e", "tracking error y_e, driven - planned (closed loop)", "m", [("track_y_e", "")]),
 )
 
