@@ -141,8 +141,10 @@ def test_folder_expands_to_its_run_csvs(short_runs, tmp_path):
     for p in short_runs:
         shutil.copy(p, folder / p.name)
     write_csv(folder / "exp1_sine_steer_small.csv", {"t": [0.0, 0.1], "delta": [0.0, 0.01]}, {"t": "s"})
+    (folder / "case_b").mkdir()
+    shutil.copy(short_runs[0], folder / "case_b" / "swept.csv")
     found = find_run_csvs([folder])
-    assert [p.name for p in found] == sorted(p.name for p in short_runs)
+    assert [p.relative_to(folder).as_posix() for p in found] == ["case_b/swept.csv", *sorted(p.name for p in short_runs)]
     with pytest.raises(InputError, match="exp1_sine_steer_small.csv: not a run CSV"):
         find_run_csvs([folder / "exp1_sine_steer_small.csv"])
     with pytest.raises(InputError, match="no such file or folder"):

@@ -90,13 +90,14 @@ def _is_run_csv(path: Path) -> bool:
 
 
 def find_run_csvs(paths: Sequence[str | Path]) -> list[Path]:
-    """The run CSVs named by ``paths``: a CSV file as given, a folder as every run CSV in it
-    (sorted; other CSVs, such as the sine-steer logs, are skipped)."""
+    """The run CSVs named by ``paths``: a CSV file as given, a folder as every run CSV in it and
+    its subfolders (sweep cases), sorted by path; other CSVs, such as the sine-steer logs, are
+    skipped."""
     found: list[Path] = []
     for spec in paths:
         p = Path(spec)
         if p.is_dir():
-            inside = [c for c in sorted(p.glob("*.csv")) if _is_run_csv(c)]
+            inside = [c for c in sorted(p.rglob("*.csv")) if _is_run_csv(c)]
             if not inside:
                 raise InputError(str(p), "", "folder holds no run CSV (a CSV with columns t, x, y, heading, s, y_e, ...)")
             found.extend(inside)
