@@ -302,6 +302,11 @@ def test_page_loads_without_errors_and_the_slider_moves_the_vehicles(browser, pa
     time.sleep(0.6)
     playing = browser.execute_script("return window.ltplanViewer.state()")
     assert playing["playing"] and playing["t"] > after["t"] + 0.2
+    play_button = browser.find_element(By.ID, "play")
+    play_button.click()  # pause
+    assert not browser.execute_script("return window.ltplanViewer.state().playing")
+    play_button.send_keys(" ")  # space on the focused button toggles once, not twice
+    assert browser.execute_script("return window.ltplanViewer.state().playing")
     browser.execute_script("window.ltplanViewer.pause(); window.ltplanViewer.setIndex(95)")
     assert _js_errors(browser) == []
     shot = tmp_path / "viewer.png"

@@ -4,8 +4,9 @@ A run ``LABEL.csv`` gets ``LABEL_plans.npz`` (:func:`plans_path`): a NumPy ``.np
 (zip-compressed) that holds
 
 - per step ``k`` and plan node ``i`` (``K x (N + 1)`` arrays, float32): the predicted Frenet
-  position ``plan_s`` [m] (absolute arc length) and ``plan_y_e`` [m], the predicted speed
-  ``plan_v`` [m/s] (the planner state ``v``), heading error ``plan_psi_e`` [rad] and the same
+  position ``plan_s`` [m] (absolute arc length) and ``plan_y_e`` [m], ``plan_v`` [m/s] (the
+  planner state ``v``: the speed of the particle and kinematic models, the longitudinal velocity
+  of the double-track model), the heading error ``plan_psi_e`` [rad] and the same
   nodes in the road's Cartesian frame, ``plan_x``, ``plan_y`` [m], from
   ``road.to_cartesian(s, y_e)``: ``x = x_c(s) - y_e sin(theta(s))``, ``y = y_c(s) + y_e cos(theta(s))``;
 - the road as polylines (float64): its reference line ``road_s``, ``road_x``, ``road_y``,

@@ -124,7 +124,8 @@ function buildControls() {
   $('trails').addEventListener('change', function () { view.trails = $('trails').checked; draw(); });
   $('fit').addEventListener('click', fitAll);
   document.addEventListener('keydown', function (e) {
-    if (e.target.tagName === 'SELECT') return;
+    var tag = e.target.tagName;  // buttons, boxes and menus keep their own keys
+    if (tag === 'SELECT' || tag === 'BUTTON' || (tag === 'INPUT' && e.target.type !== 'range')) return;
     if (e.key === ' ') { e.preventDefault(); if (playing) pause(); else play(); }
     else if (e.key === 'ArrowRight' || e.key === 'ArrowLeft') {
       if (e.target === s) return;  // the slider moves itself

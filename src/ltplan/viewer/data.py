@@ -344,8 +344,7 @@ def page_data(runs: Sequence[RunData], title: str = "") -> dict:
         plan = None
         if r.plans is not None:
             plan = {"x": [_rounded(row, 2) for row in r.plans.plans["plan_x"]],
-                    "y": [_rounded(row, 2) for row in r.plans.plans["plan_y"]],
-                    "v": [_rounded(row, 2) for row in r.plans.plans["plan_v"]]}
+                    "y": [_rounded(row, 2) for row in r.plans.plans["plan_y"]]}
         notes = []
         if r.ego_size_m is None:
             notes.append(f"vehicle size unknown: drawn {DEFAULT_SIZE_M[0]:g} x {DEFAULT_SIZE_M[1]:g} m")

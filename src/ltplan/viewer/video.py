@@ -1,6 +1,7 @@
 """The viewer's animation as a video file, with matplotlib's animation writers.
 
-``.gif``: :class:`matplotlib.animation.PillowWriter` (no system tools needed). ``.mp4``:
+``.gif``: :class:`matplotlib.animation.PillowWriter` (no system tools needed; frames kept as
+palette images while the animation is drawn). ``.mp4``:
 :class:`matplotlib.animation.FFMpegWriter`, which needs ``ffmpeg`` on the PATH; without it the
 request is refused with a one-line :class:`ltplan.errors.InputError`.
 
@@ -28,6 +29,21 @@ COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e3
 VIDEO_CHANNELS = ("speed", "y_e", "yaw_rate", "lat_acc", "steer", "friction")
 #: Width of the map window around the egos [m].
 MAP_WINDOW_M = 90.0
+
+
+def _gif_writer(fps: float):
+    """matplotlib's PillowWriter, keeping each frame as a 256-colour palette image (1 byte per
+    pixel, as the GIF will hold it) instead of RGB: a third of the memory for long runs."""
+    from matplotlib import animation
+
+    class PaletteGifWriter(animation.PillowWriter):
+        def grab_frame(self, **savefig_kwargs):
+            super().grab_frame(**savefig_kwargs)
+            frames = getattr(self, "_frames", None)
+            if frames and frames[-1].mode == "RGB":
+                frames[-1] = frames[-1].quantize(colors=256)
+
+    return PaletteGifWriter(fps=fps)
 
 
 def check_video_path(path: str | Path, option: str = "--video") -> Path:
@@ -144,13 +160,14 @@ def render_video(data: dict, path: str | Path, fps: float = 10.0, every: int = 1
         clock.set_text(f"t = {t:.1f} s")
         for c in cursors:
             c.set_xdata([t, t])
-        return []
 
-    anim = animation.FuncAnimation(fig, frame, frames=list(times), blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = animation.PillowWriter(fps=fps) if path.suffix.lower() == ".gif" else animation.FFMpegWriter(fps=fps)
+    writer = _gif_writer(fps) if path.suffix.lower() == ".gif" else animation.FFMpegWriter(fps=fps)
     try:
-        anim.save(str(path), writer=writer, dpi=dpi)
+        with writer.saving(fig, str(path), dpi):  # one figure draw per frame
+            for t in times:
+                frame(float(t))
+                writer.grab_frame()
     finally:
         plt.close(fig)
     return path
