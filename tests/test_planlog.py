@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 
 import numpy as np
@@ -21,6 +22,13 @@ from ltplan.vehicle import load_vehicle
 HORIZON = 10
 
 
+def _run_to_dir(sc, vehicle, out, label, planner):
+    """``run_to_dir`` with or without its ``vehicle`` argument (later versions take the planner's)."""
+    if "vehicle" in inspect.signature(run_to_dir).parameters:
+        return run_to_dir(sc, vehicle, out, label, plots=False, planner=planner)
+    return run_to_dir(sc, out, label, plots=False, planner=planner)
+
+
 def make_run(out, scenario="paper", model="particle", duration=3.0, label=None, s0=None, side=True):
     """A short real run into ``out`` (CSV, summary) plus its side file; returns (csv, log, scenario)."""
     sc = load_scenario(scenario)
@@ -28,7 +36,7 @@ def make_run(out, scenario="paper", model="particle", duration=3.0, label=None, 
     sc = sc.with_planner(model=model, horizon=HORIZON)
     vehicle = load_vehicle("suv")
     planner = Planner(vehicle, sc.planner)
-    res = run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", plots=False, planner=planner)
+    res = _run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", planner)
     if side:
         write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
     return res.csv_path, res.log, sc

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import importlib.util
 import json
 import re
@@ -27,6 +28,13 @@ from ltplan.viewer.data import find_run_csvs, load_runs, page_data
 from ltplan.viewer.html import DATA_ID, build_html
 
 
+def _run_to_dir(sc, vehicle, out, label, planner):
+    """``run_to_dir`` with or without its ``vehicle`` argument (later versions take the planner's)."""
+    if "vehicle" in inspect.signature(run_to_dir).parameters:
+        return run_to_dir(sc, vehicle, out, label, plots=False, planner=planner)
+    return run_to_dir(sc, out, label, plots=False, planner=planner)
+
+
 def make_run(out, scenario="paper", model="particle", duration=3.0, horizon=10, label=None, side=True, s0=None):
     """A real run into ``out`` (CSV, summary) plus its plan side file; returns the CSV path."""
     sc = load_scenario(scenario)
@@ -34,7 +42,7 @@ def make_run(out, scenario="paper", model="particle", duration=3.0, horizon=10, 
     sc = sc.with_planner(model=model, horizon=horizon)
     vehicle = load_vehicle("suv")
     planner = Planner(vehicle, sc.planner)
-    res = run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", plots=False, planner=planner)
+    res = _run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", planner)
     if side:
         write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
     return res.csv_path

@@ -89,7 +89,7 @@ def road_fingerprint(polylines: dict[str, np.ndarray]) -> str:
 def write_plans(log, model_state_names: Sequence[str], road, path: str | Path, *,
                 y_edges: tuple[float, float] | None = None, y_ref: float | None = None, vehicle=None,
                 obstacles: Sequence = ()) -> Path:
-    """Write the side file of ``log`` (an :class:`ltplan.simulate.SimLog`) to ``path``.
+    """Write the side file of ``log`` (the run's ``SimLog``) to ``path``.
 
     Parameters
     ----------

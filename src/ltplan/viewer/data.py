@@ -1,6 +1,6 @@
 """What the viewer shows, read from run CSVs and their plan side files.
 
-A run is ``LABEL.csv`` (columns of :func:`ltplan.simulate.log_units`), with, when present,
+A run is ``LABEL.csv`` (the columns of the README's "Run log columns"), with, when present,
 ``LABEL_summary.json`` (planner, vehicle, outcome) and ``LABEL_plans.npz`` (the plan of every
 step and the road, :mod:`ltplan.planlog`). Without a side file the run still animates: the ego
 footprint's size comes from the summary's vehicle preset, and the road's reference line is
