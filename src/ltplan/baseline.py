@@ -6,7 +6,7 @@ and constraints as MX expressions (:meth:`ltplan.ocp.PlannerOCP.stage_function` 
 ``sym=ca.MX``), no ``expand``, no code generation. It is a drop-in for
 :class:`~ltplan.ocp.PlannerOCP` inside a :class:`~ltplan.planner.Planner`, so the receding-horizon
 loop and its warm start are identical, and serves the benchmark (``benchmarks/``) and the timing
-table of the paper report (:func:`time_paper_style`).
+table of the paper report (:func:`ltplan.experiments.timing.time_paper_style`).
 """
 
 from __future__ import annotations
@@ -173,23 +173,3 @@ class PaperStyleOCP:
         lam_x_out[self._bound_w] = lam[self.n_g:]
         raw = {"w": w_opt, "lam_x": lam_x_out, "lam_g": lam[: self.n_g].copy()}
         return plan, raw
-
-
-def time_paper_style(vehicle, scenario, n_steps: int) -> dict:
-    """Per-step solve times [ms] of the paper-style formulation on the first ``n_steps`` steps
-    of ``scenario`` (its own receding-horizon loop, warm-started like ltplan's)."""
-    import dataclasses
-
-    from .planner import Planner
-    from .simulate import simulate
-
-    planner = Planner(vehicle, scenario.planner)
-    planner.ocp = PaperStyleOCP(planner.ocp)
-    short = dataclasses.replace(scenario, duration_s=n_steps * scenario.planner.ts_s)
-    log = simulate(short, vehicle, planner=planner)
-    if log.interrupted:  # simulate keeps Ctrl-C / SIGTERM as a flag; pass it on
-        raise KeyboardInterrupt
-    times = log.column("solve_time")[1:] * 1e3 if log.n_steps > 1 else log.column("solve_time") * 1e3
-    return {"steps": int(times.size), "mean_ms": float(times.mean()), "median_ms": float(np.median(times)),
-            "p95_ms": float(np.percentile(times, 95)), "max_ms": float(times.max()),
-            "first_ms": float(log.column("solve_time")[0] * 1e3)}

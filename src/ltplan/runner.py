@@ -24,12 +24,13 @@ from typing import Callable
 
 import numpy as np
 
+from .analysis.metrics import planned_paths
 from .csvlog import CsvAppender
 from .planner import Planner
 from .scenario import Scenario
 from .simulate import SimLog, log_units, simulate
 from .constants import G
-from .vehicle import VehicleParams, load_vehicle
+from .vehicle import VehicleParams
 
 
 @dataclass
@@ -44,8 +45,19 @@ def run_label(scenario: Scenario, vehicle: VehicleParams) -> str:
     return f"{scenario.name}_{scenario.planner.model}_N{scenario.planner.horizon}_{vehicle.name}".replace("@", "_")
 
 
-def scenario_vehicle(scenario: Scenario) -> VehicleParams:
-    return load_vehicle(scenario.vehicle, scenario.cg_height_factor)
+def build_planner(scenario: Scenario, vehicle: VehicleParams, codegen: bool = False, solver: str = "ipopt") -> Planner:
+    """The planner of ``scenario`` (its planner settings) for ``vehicle``.
+
+    The one place in the pipeline layer (CLI, experiments) that constructs a :class:`Planner`.
+    ``codegen``: compile its NLP to C (cached); ``solver``: ``ipopt`` or ``fatrop``.
+    """
+    return Planner(vehicle, scenario.planner, codegen=codegen, solver=solver)
+
+
+def compiled_library(planner: Planner):
+    """The planner's compiled NLP (:class:`ltplan.codegen.CompiledLibrary`: ``cached``,
+    ``compile_time_s``), or None without code generation."""
+    return planner.ocp.compiled
 
 
 def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label: str | None = None,
@@ -59,7 +71,7 @@ def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label:
     scenario.check_start(vehicle.length_m, vehicle.width_m, scenario.planner.y_buffer_m)
     label = label or run_label(scenario, vehicle)
     out_dir.mkdir(parents=True, exist_ok=True)
-    planner = planner or Planner(vehicle, scenario.planner)
+    planner = planner or build_planner(scenario, vehicle)
     units = log_units(planner.model, len(scenario.obstacles))
     if plant is not None:
         units.update(plant.units)
@@ -73,9 +85,11 @@ def run_to_dir(scenario: Scenario, vehicle: VehicleParams, out_dir: Path, label:
         from .plots.run import plot_states, plot_trajectory
 
         figures = [out_dir / f"{label}_trajectory.png", out_dir / f"{label}_states.png"]
+        plans = planned_paths(log.plans, planner.model.ix("s"), planner.model.ix("y_e"))
+        ts = scenario.planner.ts_s
         plot_trajectory(log, scenario.road, vehicle, figures[0], (scenario.y_right_edge_m, scenario.y_left_edge_m),
-                        scenario.y_ref_m, [(o.length_m, o.width_m) for o in scenario.obstacles])
-        plot_states(log, figures[1], [o.s0_m for o in scenario.obstacles if o.v_t_mps == 0])
+                        scenario.y_ref_m, [(o.length_m, o.width_m) for o in scenario.obstacles], plans=plans, ts_s=ts)
+        plot_states(log, figures[1], [o.s0_m for o in scenario.obstacles if o.v_t_mps == 0], plans=plans, ts_s=ts)
     if log.interrupted:
         raise KeyboardInterrupt
     return RunOutput(log=log, csv_path=csv_path, summary=summary, figures=figures)

@@ -5,37 +5,27 @@ horizons (N = 25 with the 0.3 g limit, N = 13 without) runs the paper scenario i
 the planner replans every 0.1 s from the 8-DOF vehicle's measured state and the tracking NMPC
 (0.05 s) drives the 8-DOF model along its reference. Per run: lateral tracking error (max, RMS),
 yaw-rate error, peak lateral acceleration, peak lateral load-transfer ratio, minimum footprint
-clearance to each obstacle, collision, controller saturation time.
+clearance to each obstacle, collision, controller saturation time. :func:`verdict` judges the
+paper's claim from those numbers.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from ..analysis.metrics import planned_paths
 from ..closedloop import EightDofPlant
-from ..scenario import Scenario
 from ..constants import G
+from ..runner import build_planner, compiled_library, run_to_dir
+from ..scenario import Scenario
 from ..vehicle import load_vehicle
-from .paper import EXPERIMENTS
+from .design import CG_FACTORS, CLOSED_LOOP_PLANNERS, EXPERIMENTS, FOLLOW_CRITERIA
+from .results import ClosedLoopRun
+from .verdicts import Check
 
-CLOSED_LOOP_PLANNERS = (("particle", "particle"), ("kinematic", "kinematic"), ("new", "double_track"))
-CG_FACTORS = (0.95, 1.05)
-
-
-@dataclass
-class ClosedLoopRun:
-    experiment: str
-    planner_label: str
-    model: str
-    cg_factor: float
-    horizon: int
-    metrics: dict
-    summary: dict
-    csv: str
-    log: object
+__all__ = ["ClosedLoopRun", "closed_loop_plan", "follow_checks", "not_followed", "run_closed_loop", "verdict"]
 
 
 def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, str, str, float]]:
@@ -55,9 +45,6 @@ def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: 
                     n_total: int | None = None, check: Callable[[], None] = lambda: None) -> list[ClosedLoopRun]:
     """The closed-loop runs of ``plan`` (:func:`closed_loop_plan`), appended to ``runs`` as each
     finishes (so an interrupted experiment keeps the finished runs); CSVs written as they go."""
-    from ..planner import Planner
-    from ..runner import run_to_dir
-
     n_total = n_total or len(plan)
     for index, (exp, horizon, ay, label, model, cg) in enumerate(plan, index_offset + 1):
         check()  # a noted Ctrl-C / SIGTERM ends the experiment here
@@ -66,42 +53,51 @@ def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: 
         progress(f"[{index}/{n_total}] exp5 closed loop: {label} planner, N = {horizon}, SUV {cg:g} h_cg, "
                  "8-DOF vehicle + tracking NMPC")
         t0 = time.perf_counter()
-        planner = Planner(vehicle, sc.planner, codegen=codegen)
+        planner = build_planner(sc, vehicle, codegen=codegen)
+        compiled_library(planner)
         plant = EightDofPlant(vehicle, planner.model, sc.road)
         check()
         csv_label = f"exp5_{model}_N{horizon}_{vehicle.name}_closed_loop".replace("@", "_")
         out = run_to_dir(sc, vehicle, out_dir, csv_label, progress=step_progress, plots=False,
                          planner=planner, plant=plant)
         metrics = plant.metrics()
-        runs.append(ClosedLoopRun(exp, label, model, cg, horizon, metrics, out.summary, out.csv_path.name, out.log))
+        paths = planned_paths(out.log.plans, planner.model.ix("s"), planner.model.ix("y_e"))
+        runs.append(ClosedLoopRun(exp, label, model, cg, horizon, metrics, out.summary, out.csv_path.name, out.log,
+                                  paths))
         progress(f"      {out.summary['outcome']}; lateral error max {metrics['lateral_error_max_m']:.2f} m, "
                  f"yaw-rate error max {metrics['yaw_rate_error_max_radps']:.2f} rad/s, peak {metrics['peak_lat_acc_g']:.2f} g, "
                  f"LTR {metrics['peak_load_transfer_ratio']:.2f}, min clearance "
                  f"{min(metrics['min_clearance_m']):.2f} m, collision {'YES' if metrics['collision'] else 'no'}, "
-                 f"tracker saturated {metrics['saturation_time_s']:.2f} s ({time.perf_counter() - t0:.0f} s)")
+                 f"tracker at a limit for {metrics['saturation_time_s']:.2f} s of simulated time; "
+                 f"run took {time.perf_counter() - t0:.0f} s")
     return runs
 
 
-#: A closed-loop run counts as "not followed" if (chosen criteria, stated in the report):
-FOLLOW_CRITERIA = {
-    "saturation_time_s": 0.2,        # the tracking controller at a limit for this long or longer
-    "yaw_rate_error_max_radps": 0.1,  # or the yaw rate misses the reference by this much
-}
+def follow_checks(metrics: dict, summary: dict) -> list[Check]:
+    """The checks a closed-loop run must meet for its plan to count as followed."""
+    return [Check("run completed", summary.get("outcome") == "completed", "is", True),
+            Check("footprint collision", bool(metrics["collision"]), "is", False),
+            Check("stayed on the road", bool(summary.get("within_road", True)), "is", True),
+            Check("tracker at a limit for", metrics["saturation_time_s"], "<",
+                  FOLLOW_CRITERIA["saturation_time_s"], "s"),
+            Check("peak yaw-rate error", metrics["yaw_rate_error_max_radps"], "<",
+                  FOLLOW_CRITERIA["yaw_rate_error_max_radps"], "rad/s")]
 
 
 def not_followed(run: ClosedLoopRun) -> list[str]:
-    """Why the 8-DOF vehicle did not follow the run's plan (empty: it did)."""
-    m, reasons = run.metrics, []
-    if run.summary.get("outcome") != "completed":
-        reasons.append(run.summary.get("outcome", "incomplete"))
-    if m["collision"]:
-        reasons.append("footprint collision")
-    if not run.summary.get("within_road", True):
-        reasons.append(f"left the road (|y_e| up to {run.summary['max_abs_y_e_m']:.1f} m)")
-    if m["saturation_time_s"] >= FOLLOW_CRITERIA["saturation_time_s"]:
-        reasons.append(f"tracker saturated {m['saturation_time_s']:.2f} s")
-    if m["yaw_rate_error_max_radps"] >= FOLLOW_CRITERIA["yaw_rate_error_max_radps"]:
-        reasons.append(f"yaw-rate error {m['yaw_rate_error_max_radps']:.2f} rad/s")
+    """Why the 8-DOF vehicle did not follow the run's plan (empty: it did), one clause per missed check."""
+    reasons = []
+    for c in follow_checks(run.metrics, run.summary):
+        if c.passed:
+            continue
+        if c.what == "run completed":
+            reasons.append(run.summary.get("outcome", "incomplete"))
+        elif c.what == "stayed on the road":
+            reasons.append(f"left the road (|y_e| up to {run.summary.get('max_abs_y_e_m', float('nan')):.1f} m)")
+        elif c.op == "is":
+            reasons.append(c.what)
+        else:
+            reasons.append(f"{c.what} {c.measured_text()} (criterion {c.criterion_text()})")
     return reasons
 
 
@@ -109,28 +105,44 @@ def verdict(runs: list[ClosedLoopRun]) -> dict:
     """The paper's claim in closed loop: particle and kinematic planners hand the high-CG SUV
     trajectories it cannot follow near the limit (N = 13), the new planner's it can follow.
 
-    Supported if at N = 13 every reference planner has more not-followed runs (of the two SUV
-    variants) than the new planner.
+    Supported if at N = 13 every reference planner has more runs whose plan was not followed (of
+    the two SUV variants) than the new planner; not checked without the new planner and at least
+    one reference planner at N = 13.
     """
-    per = {}
+    per: dict = {}
     for run in runs:
-        entry = per.setdefault(f"N={run.horizon}", {}).setdefault(run.planner_label, {"runs": 0, "not_followed": 0,
-                                                                                     "reasons": []})
+        entry = per.setdefault(f"N={run.horizon}", {}).setdefault(
+            run.planner_label, {"runs": 0, "followed": 0, "not_followed": 0, "reasons": []})
         entry["runs"] += 1
         why = not_followed(run)
         entry["not_followed"] += int(bool(why))
+        entry["followed"] += int(not why)
         entry["reasons"] += [f"{run.cg_factor:g} h_cg: {', '.join(why)}"] if why else []
     supported = None
     near = per.get("N=13", {})
     if "new" in near and len(near) > 1:
         refs = [k for k in near if k != "new"]
         supported = all(near[k]["not_followed"] > near["new"]["not_followed"] for k in refs)
-    statements = [f"{hz}: " + "; ".join(f"{k}: {v['not_followed']}/{v['runs']} not followed"
-                                       + (f" ({' | '.join(v['reasons'])})" if v["reasons"] else "")
-                                       for k, v in table.items()) for hz, table in per.items()]
+    statements = []
+    for hz, table in per.items():
+        parts = []
+        for k, v in table.items():
+            part = f"{k}: the vehicle followed {v['followed']} of {v['runs']} plans"
+            if v["reasons"]:
+                part += f" (not followed: {' | '.join(v['reasons'])})"
+            parts.append(part)
+        statements.append(f"{hz.replace('N=', 'N = ')}: " + "; ".join(parts) + ".")
     text = {True: "supported", False: "not supported", None: "not checked"}[supported]
-    return {"verdict": text, "supported": supported, "per_horizon": per, "statements": statements,
-            "criteria": "a run is not followed if it did not complete (collision, or stopped with no collision-free "
-                        f"plan), or the vehicle left the road, or the tracking controller was at a limit for >= {FOLLOW_CRITERIA['saturation_time_s']} s, "
-                        f"or the yaw-rate error reached {FOLLOW_CRITERIA['yaw_rate_error_max_radps']} rad/s; the claim is "
-                        "supported if at N = 13 each reference planner has more not-followed runs than the new planner"}
+    if supported is None:
+        reason = "Not checked: the new planner and a reference planner at N = 13 are both needed."
+    else:
+        counts = ", ".join(f"{k} {v['not_followed']} of {v['runs']}" for k, v in near.items())
+        reason = (f"At N = 13 the plans not followed were: {counts}; the claim needs every reference planner "
+                  f"to have more than the new planner's {near['new']['not_followed']}, which "
+                  + ("holds." if supported else "does not hold."))
+    return {"verdict": text, "supported": supported, "per_horizon": per, "statements": statements, "reason": reason,
+            "criteria": "a plan is not followed if the run did not complete (collision, or stopped with no "
+                        "collision-free plan), or the vehicle left the road, or the tracking controller was at a "
+                        f"limit for {FOLLOW_CRITERIA['saturation_time_s']:.2f} s or longer, or the yaw-rate error "
+                        f"reached {FOLLOW_CRITERIA['yaw_rate_error_max_radps']:.2f} rad/s; the claim is supported if "
+                        "at N = 13 each reference planner has more plans not followed than the new planner"}

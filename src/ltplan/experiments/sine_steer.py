@@ -12,44 +12,21 @@ NRMSE (normalised RMS error) of a signal = RMS(planner - 8-DOF) / RMS(8-DOF) ove
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.metrics import WHEELS, nrmse
+from ..analysis.sine_steer import SineSteerResult
+from ..constants import G
 from ..models import build_model
 from ..models.eight_dof import initial_state
-from ..constants import G
 from ..vehicle import VehicleParams
+
+__all__ = ["SineSteerResult", "amplitude_for_peak", "run_sine_steer", "sine_steer_columns", "steering_history"]
 
 #: Speed-controller gains: force command = m (KP e + KI int e), e in m/s.
 SPEED_KP = 2.0  # 1/s
 SPEED_KI = 0.5  # 1/s^2
-
-
-@dataclass
-class SineSteerResult:
-    """Time histories of one sine-steer run (SI units) and the error metrics."""
-
-    vehicle: str
-    amplitude_rad: float
-    frequency_hz: float
-    speed_mps: float
-    t: np.ndarray
-    delta: np.ndarray
-    planner: dict[str, np.ndarray]   # yaw_rate, lat_acc, v_y, roll, Fz (n x 4), speed
-    eight_dof: dict[str, np.ndarray]
-    nrmse: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def peak_lat_acc_g(self) -> float:
-        """Peak |lateral acceleration| of the 8-DOF model [g]."""
-        return float(np.max(np.abs(self.eight_dof["lat_acc"])) / G)
-
-
-def nrmse(estimate: np.ndarray, reference: np.ndarray) -> float:
-    """RMS(estimate - reference) / RMS(reference)."""
-    ref_rms = float(np.sqrt(np.mean(reference**2)))
-    return float(np.sqrt(np.mean((estimate - reference) ** 2)) / ref_rms) if ref_rms > 0 else float("nan")
 
 
 def steering_history(t: np.ndarray, amplitude_rad: float, frequency_hz: float, periods: float) -> np.ndarray:
@@ -159,7 +136,6 @@ def _planner_peak(model, step, amplitude, frequency_hz, speed_mps, dt_s=0.01) ->
     return peak
 
 
-WHEELS = ("fl", "fr", "rl", "rr")
 #: (signal, unit) written per model to the sine-steer CSV, suffixed _planner / _8dof.
 SINE_STEER_SIGNALS = (("yaw_rate", "rad/s"), ("lat_acc", "m/s^2"), ("v_y", "m/s"), ("roll", "rad"),
                       ("speed", "m/s"), ("F_X", "N"))

@@ -13,10 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments.sine_steer import SineSteerResult
-from ..constants import G
-
-WHEELS = ("fl", "fr", "rl", "rr")
+from ..analysis.metrics import WHEELS
+from ..analysis.sine_steer import SineSteerResult, peak_lat_acc_g
 MODEL_LABELS = {"eight_dof": "8-DOF", "planner": "planner (double track)"}
 #: Line style per model: the 8-DOF reference solid, the planner model dashed.
 MODEL_STYLES = {"eight_dof": "-", "planner": "--"}
@@ -52,12 +50,6 @@ def _model_traces(result: SineSteerResult, key: str, scale: float = 1.0) -> list
     data = {"eight_dof": result.eight_dof, "planner": result.planner}
     return [Trace(MODEL_LABELS[m], np.asarray(data[m][key]) * scale, MODEL_STYLES[m], MODEL_COLORS[m])
             for m in ("eight_dof", "planner")]
-
-
-def peak_lat_acc_g(result: SineSteerResult) -> tuple[float, float]:
-    """Peak |lateral acceleration| [g] of (8-DOF, planner model)."""
-    return (float(np.max(np.abs(result.eight_dof["lat_acc"]))) / G,
-            float(np.max(np.abs(result.planner["lat_acc"]))) / G)
 
 
 def sine_steer_title(result: SineSteerResult) -> str:
