@@ -70,9 +70,10 @@ def test_run_particle_writes_csv_plots_and_summary(tmp_path, capsys):
 
 def test_run_new_planner_logs_wheel_columns(tmp_path, capsys):
     out_dir = tmp_path / "new"
-    status, _, err = run(capsys, "run", "paper", "--planner", "new", "--horizon", "13",
-                         "--duration", "1", "--no-plots", "--out", out_dir)
+    status, out, err = run(capsys, "run", "paper", "--planner", "new", "--horizon", "13",
+                           "--duration", "1", "--no-plots", "--out", out_dir)
     assert status == 0, err
+    assert "planner new, N = 13" in out  # the console uses the CLI's name of the model
     label = "paper_double_track_N13_suv"
     header = _header(out_dir / f"{label}.csv")
     for q, unit in (("Fz", "N"), ("alpha", "rad"), ("fy", "N"), ("alpha0", "rad")):

@@ -66,6 +66,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate_handler():
+    """The SIGTERM handler: like Ctrl-C, it ends the command with :class:`KeyboardInterrupt`.
+
+    While an :class:`ltplan.interrupts.InterruptLatch` is active (a simulation, an experiment, a
+    solve), the first SIGTERM is left to the latch, which noted it and raises at its next safe
+    point: raising here could land inside a CasADi callback, which prints a stray
+    ``KeyboardInterruptException`` warning. A second SIGTERM (or one outside any latch) raises at once.
+    """
+    from ..interrupts import InterruptLatch
+
+    seen = [0]
+
+    def terminate(signum, frame):
+        seen[0] += 1
+        if seen[0] == 1 and InterruptLatch._depth > 0:  # noted by the active latch; it raises
+            return
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    return terminate
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``ltplan`` command; returns the exit status (0 ok, 1 failure, 2 bad input, 130 Ctrl-C).
 
@@ -89,11 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     import signal
 
-    def _terminate(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
     try:
-        previous_sigterm = signal.signal(signal.SIGTERM, _terminate)
+        previous_sigterm = signal.signal(signal.SIGTERM, _terminate_handler())
     except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGTERM here
         previous_sigterm = None
     try:
