@@ -4,6 +4,7 @@ full run with its findings as a slow test."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -22,7 +23,7 @@ def test_quick_pipeline_writes_every_output(tmp_path, capsys):
     assert code == 0
     for name in ("report.md", "report.html", "summary.json"):
         assert (out / name).stat().st_size > 1000, name
-    assert {"fig4", "fig7", "fig8", "fig9", "fig10", "fig_exp5_N13"} <= set(summary["figures"])
+    assert {"fig4", "fig7", "fig8", "fig9", "fig10", "fig_lat_acc_N13", "fig_exp5_N13"} <= set(summary["figures"])
     for fig in summary["figures"].values():
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(summary["runs"]) == 8  # 2 horizons x (particle, kinematic, new at 0.95 and 1.05 h_cg)
@@ -33,7 +34,9 @@ def test_quick_pipeline_writes_every_output(tmp_path, capsys):
     for row in summary["experiment1"]:
         assert (out / row["csv"]).exists()
     assert [f["id"] for f in summary["findings"]] == [1, 2, 3, 4, 5]
-    assert all(f["verdict"] in ("reproduced", "not reproduced") for f in summary["findings"])
+    assert all(f["verdict"] in ("reproduced", "not reproduced", "undecided") for f in summary["findings"])
+    f5 = summary["findings"][4]
+    assert len(f5["numbers"]["ratios"]) == 5 and f5["checks"][0]["median"] > 0  # 5 interleaved timing passes
     assert {(t["planner"], t["horizon"]) for t in summary["timing"]} == {
         (m, n) for m in ("particle", "kinematic", "double_track") for n in (13, 25)}
     assert all(t["paper_mean_ms"] > 0 and t["mean_ms"] > 0 for t in summary["timing"])
@@ -41,16 +44,26 @@ def test_quick_pipeline_writes_every_output(tmp_path, capsys):
     params = {p["parameter"]: p for p in summary["parameters"]}
     assert "chosen" in params["Q (y_e, v, v - zeta)"]["source"]
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == len(summary["figures"]) == 6  # self-contained
+    assert html.count("data:image/png;base64,") == len(summary["figures"]) == 7  # self-contained
+    assert '<nav id="contents">' in html
     exp5 = summary["experiment5"]
     assert [r["label"] for r in exp5["runs"]] == ["particle", "new"]  # quick mode: N = 13, 1.05 h_cg
     assert exp5["verdict"]["verdict"] in ("supported", "not supported")
     for run in exp5["runs"]:
         assert (out / run["csv"]).exists()
         assert {"lateral_error_max_m", "min_clearance_m", "collision", "saturation_time_s"} <= set(run["metrics"])
-    assert "QUICK MODE" in (out / "report.md").read_text()
+    md = (out / "report.md").read_text()
+    assert "QUICK MODE" in md
+    # every verdict of summary.json is in the report; numbers rounded; every table renders (GFM)
+    for f in summary["findings"]:
+        assert f"Finding {f['id']}: {f['verdict'].upper()}" in md
+    assert f"claim: {exp5['verdict']['verdict'].upper()}" in md
+    assert not re.search(r"\d\.\d{7,}", md) and '"max_' not in md
+    markdown_it = pytest.importorskip("markdown_it")
+    rendered = markdown_it.MarkdownIt("commonmark").enable("table").render(md)
+    assert rendered.count("<table>") == html.count("<table>") >= 10
     printed = capsys.readouterr().out
-    assert "Findings:" in printed and "[11/11]" in printed
+    assert "Findings:" in printed and "[12/12]" in printed
 
 
 @pytest.fixture(scope="module")

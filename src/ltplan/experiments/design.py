@@ -1,10 +1,13 @@
 """The design of the paper's experiments: which runs, which horizons, and the chosen criteria.
 
-Constants only (no computation, no imports from the rest of ``experiments``), so every
+Constants only (no computation, no imports from the rest of ``experiments``; nothing heavy, so the
+CLI's ``--help`` can read them), so every
 experiment module, the report and the benchmark read the same numbers from one place.
 """
 
 from __future__ import annotations
+
+from ..analysis.labels import PLANNER_NAMES, planner_display_name  # noqa: F401  (re-exported)
 
 #: The runs of experiments 2 and 3: (label, planner model, CG-height factor).
 PLANNER_RUNS = (
@@ -57,15 +60,6 @@ FOLLOW_CRITERIA = {
     "saturation_time_s": 0.2,
     "yaw_rate_error_max_radps": 0.1,
 }
-
-#: The planner names of the command line (``ltplan run --planner``) per model.
-PLANNER_NAMES = {"particle": "particle", "kinematic": "kinematic", "double_track": "new"}
-
-
-def planner_display_name(model: str) -> str:
-    """The command-line name of a planner model (``double_track`` -> ``new``)."""
-    return PLANNER_NAMES.get(model, model)
-
 
 # -- experiment 1 (sine steer, Fig. 4) -----------------------------------------------------------
 

@@ -16,9 +16,9 @@ from typing import Callable
 import numpy as np
 
 from ..baseline import PaperStyleOCP
+from ..runner import build_planner
 from ..simulate import simulate
 from .design import EXPERIMENTS, PAPER_TABLE1
-from ..runner import build_planner
 
 
 def time_paper_style(vehicle, scenario, n_steps: int) -> dict:

@@ -21,6 +21,7 @@ from typing import Callable
 
 from .. import __version__
 from ..analysis.sine_steer import SineSteerResult, peak_lat_acc_g
+from ..constants import G
 from ..csvlog import write_csv
 from ..plots.validation import plot_sine_steer
 from ..vehicle import VehicleParams
@@ -193,7 +194,7 @@ def summary(vehicle: VehicleParams, cg_height_factor: float, manoeuvre: Manoeuvr
         "max_steer_rad": vehicle.max_steer_rad,
         "definitions": {
             "nrmse": NRMSE_DEFINITION,
-            "peak_lat_acc_g": "max |lateral acceleration| over the run / G (9.81 m/s^2), per model",
+            "peak_lat_acc_g": f"max |lateral acceleration| over the run / G (G = {G:g} m/s^2), per model",
             "amplitude": "road-wheel angle amplitude A of delta(t) = A sin(2 pi f t) [rad]",
             "target_g": "peak lateral acceleration target of the planner model used to choose A "
                         "(null when A was given with --amplitudes)",

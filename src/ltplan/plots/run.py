@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Polygon
 
+from ..analysis.labels import planner_display_name
 from ..analysis.metrics import passing_window, plans_every
 from ..obstacles import footprint
 from ..road import Road
@@ -41,13 +42,18 @@ def plot_trajectory(log, road: Road, vehicle, path: Path, edges: tuple[float, fl
     window = passing_window(log, len(obstacle_sizes)) or (float(s[0]), float(s[-1]))
     inside = np.flatnonzero((s >= window[0]) & (s <= window[1]))
     inside = inside if inside.size else np.arange(log.n_steps)
-    fig, ax = plt.subplots(figsize=(12, 4.2))
-    _road_lines(ax, road, (window[0] - 5.0, window[1] + 5.0), edges, lane_centre)
     x_all, y_all = log.column("x"), log.column("y")
-    ax.plot(x_all[inside], y_all[inside], "b-", lw=1.4, label=f"ego ({log.planner})")
+    xw, yw = x_all[inside], y_all[inside]
+    stretched = np.ptp(yw) + 10.0 < 0.1 * np.ptp(xw)  # a long straight: equal axes would flatten it
+    ratio = 0.3 if stretched else float(np.clip((np.ptp(yw) + 20.0) / (np.ptp(xw) + 20.0), 0.25, 0.8))
+    fig, ax = plt.subplots(figsize=(12, 1.4 + 11 * ratio))
+    _road_lines(ax, road, (window[0] - 5.0, window[1] + 5.0), edges, lane_centre)
+    name = planner_display_name(log.planner)
+    ax.plot(xw, yw, "b-", lw=1.4, label=f"ego ({name} planner)")
     shown = [k for k in plans_every(len(plans or []), ts_s) if inside[0] <= k <= inside[-1]]
     for n, k in enumerate(shown):
-        px, py = road.to_cartesian(plans[k][:, 0], plans[k][:, 1])
+        keep = plans[k][:, 0] <= window[1]
+        px, py = road.to_cartesian(plans[k][keep, 0], plans[k][keep, 1])
         ax.plot(px, py, "--", color="tab:orange", lw=1.0, label="plans made every 1 s" if n == 0 else None)
     idx = np.linspace(inside[0], inside[-1], n_snapshots + 2).astype(int)[1:-1]
     colours = plt.cm.viridis(np.linspace(0, 0.9, len(idx)))
@@ -62,18 +68,16 @@ def plot_trajectory(log, road: Road, vehicle, path: Path, edges: tuple[float, fl
             ax.add_patch(Polygon(box, closed=True, fc=c, ec="r", hatch="//", alpha=0.5))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{log.scenario}: {log.planner} planner, N = {log.horizon}, {log.vehicle}, s = {window[0]:.0f} to "
+    ax.set_title(f"{log.scenario}: {name} planner, N = {log.horizon}, {log.vehicle}, s = {window[0]:.0f} to "
                  f"{window[1]:.0f} m (obstacles hatched, same colour = same instant)", fontsize=10)
-    xw, yw = x_all[inside], y_all[inside]
-    if np.ptp(yw) + 10.0 < 0.1 * np.ptp(xw):
-        # a long straight: equal axes would flatten it; shapes keep their size in data units
+    if stretched:  # shapes keep their size in data units
         ax.set_xlim(xw.min() - 5.0, xw.max() + 5.0)
         ax.set_ylim(min(yw.min(), edges[0]) - 3.0, max(yw.max(), edges[1]) + 3.0)
         ax.text(0.99, 0.02, "y axis stretched", transform=ax.transAxes, ha="right", fontsize=8)
     else:
         ax.set_xlim(xw.min() - 10.0, xw.max() + 10.0)
         ax.set_ylim(yw.min() - 10.0, yw.max() + 10.0)
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
     ax.legend(loc="upper left", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -109,7 +113,7 @@ def plot_states(log, path: Path, obstacle_s: list[float] | None = None, plans: l
         axes[0].axvline(so, color="r", lw=0.8, ls="--")
     axes[0].legend(fontsize=9, loc="best")
     axes[-1].set_xlabel("s [m]")
-    axes[0].set_title(f"{log.scenario}: {log.planner} planner, N = {log.horizon}, {log.vehicle}"
+    axes[0].set_title(f"{log.scenario}: {planner_display_name(log.planner)} planner, N = {log.horizon}, {log.vehicle}"
                       + (", closed loop (8-DOF vehicle + tracking NMPC)" if closed else ""))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
