@@ -168,7 +168,7 @@ def plot_load_transfer(runs, path: Path, title: str, s_window: tuple[float, floa
         ax_ratio.axhline(corner, color="k", lw=1.0, ls="--")
         ax_ratio.annotate(f"{corner:g}: {text}", (0.005, corner), xycoords=("axes fraction", "data"),
                           xytext=(0, 3), textcoords="offset points", fontsize=LEGEND_PT)
-    ax_ratio.set_ylim(0, max(2.0, ax_ratio.get_ylim()[1]))
+    ax_ratio.set_ylim(0, max(2.4, ax_ratio.get_ylim()[1]))  # room for the legend above 1.75
     ax_ratio.set_ylabel("|alpha| / alpha0 [-]")
     ax_ratio.set_xlabel("s [m]")
     ax_ratio.set_title("tyre use against eq. 7's corners (a tyre saturates above 1.75)", fontsize=10)
