@@ -107,7 +107,7 @@ def parameter_rows(res: PaperResults) -> list[list[str]]:
          f"{suv.tyre.pcy1:g}, {suv.tyre.pdy1:g}, {suv.tyre.pdy2:g}, {suv.tyre.pey1:g}, {suv.tyre.pky1:g}, {suv.tyre.pky2:g}",
          "-", "chosen (docs/model.md)"],
         ["eq. 7 c1, c2 (fit of K_y over Fz in "
-         f"[{st.fit_range_N[0]:.0f}, {st.fit_range_N[1]:.0f}] N)", f"{st.c1:.5g}, {st.c2:.4g}", "1/rad, 1/(N rad)",
+         f"[{st.fit_range_N[0]:.0f}, {st.fit_range_N[1]:.0f}] N)", f"{st.c1:.5g}, {st.c2:.3e}", "1/rad, 1/(N rad)",
          f"least squares (max error {100 * st.fit_max_rel_error:.1f} %)"],
         ["sample time T_s", f"{sc.planner.ts_s:g}", "s", "paper"],
         ["horizons N", "25 (exp. 2), 13 (exp. 3)", "-", "paper"],
