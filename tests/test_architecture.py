@@ -200,3 +200,17 @@ def test_no_cli_module_is_over_300_lines():
     long = {p.name: n for p in (SRC / PACKAGE / "cli").glob("*.py")
             if (n := len(p.read_text(encoding="utf-8").splitlines())) > 300}
     assert not long, long
+
+
+def test_cli_parser_imports_no_numerical_package():
+    """``ltplan --help`` stays fast: building the parser (every command's module) loads neither
+    numpy, casadi nor matplotlib."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; from ltplan.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numpy', 'casadi', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(SRC)})
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
