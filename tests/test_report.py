@@ -8,7 +8,8 @@ import re
 import pytest
 
 from ltplan.experiments.findings import finding
-from ltplan.report import Block, _findings_blocks, to_html, to_markdown
+from ltplan.report import Block, to_html, to_markdown
+from ltplan.report.content import _findings_blocks
 
 markdown_it = pytest.importorskip("markdown_it", reason="markdown-it-py (test extra) renders the Markdown")
 

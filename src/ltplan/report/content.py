@@ -1,68 +1,24 @@
-"""The paper-reproduction report: ``report.md``, a self-contained ``report.html`` and ``summary.json``.
+"""The report's content: the blocks of every section, from the results, findings and timing.
 
-The report is built once as a list of blocks (headings, paragraphs, tables, figures) and
-rendered twice, to Markdown and to HTML (figures embedded as base64 PNG), so the two never
-disagree. ``summary.json`` holds the numbers behind every claim of the report.
+Numbers are rounded where they are written; every finding is given as sentences (claim, verdict,
+reason, method) and a table of its checks, each in the check's own rounding.
 """
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
-import html
-import json
 import math
-import os
-import platform
-from dataclasses import dataclass
-from pathlib import Path
 
-import casadi
 import numpy as np
 
-from . import __version__
-from .constants import G
-from .experiments.closed_loop import verdict as closed_loop_verdict
-from .experiments.design import CRITERIA, EXPERIMENTS, PAPER_TABLE1, PLANNER_RUNS, planner_display_name
-from .experiments.findings import check_findings, manoeuvre_window
-from .experiments.results import PaperResults
-from .experiments.timing import timing_table
-from .models.double_track import planner_tyre
-from .ocp import Weights
-from .plots.paper import (plot_fig4, plot_lateral_acceleration, plot_load_transfer, plot_planned_vs_driven,
-                          plot_planner_states)
-from .vehicle import load_vehicle
+from .. import __version__
+from ..experiments.design import CRITERIA, EXPERIMENTS, planner_display_name
+from ..experiments.results import PaperResults
+from ..models.double_track import planner_tyre
+from ..ocp import Weights
+from ..vehicle import load_vehicle
+from .render import Block
 
-
-@dataclass
-class Block:
-    kind: str            # "h1" | "h2" | "h3" | "p" | "table" | "figure" | "pre"
-    text: str = ""
-    rows: list | None = None
-    headers: list | None = None
-    path: str = ""
-
-
-# ------------------------------------------------------------------------------------------
-# machine
-# ------------------------------------------------------------------------------------------
-
-def machine_description() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "casadi": casadi.__version__, "numpy": np.__version__}
-
-
-# ------------------------------------------------------------------------------------------
-# content
-# ------------------------------------------------------------------------------------------
 
 def _fmt(x, digits: int = 3) -> str:
     if x is None:
@@ -352,159 +308,3 @@ def _finding_notes(findings: list[dict]) -> list[tuple[int, str]]:
     return notes
 
 
-def _json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(type(x))
-
-
-# ------------------------------------------------------------------------------------------
-# rendering
-# ------------------------------------------------------------------------------------------
-
-def _md_cell(x) -> str:
-    """A GFM table cell: ``|`` escaped, line breaks joined."""
-    return " ".join(str(x).split()).replace("|", "\\|")
-
-
-def to_markdown(blocks: list[Block]) -> str:
-    """GitHub-flavoured Markdown (tables need the GFM table extension)."""
-    out = []
-    for b in blocks:
-        if b.kind in ("h1", "h2", "h3"):
-            out.append("#" * int(b.kind[1]) + " " + b.text)
-        elif b.kind == "p":
-            out.append(b.text)
-        elif b.kind == "pre":
-            out.append("```\n" + b.text + "\n```")
-        elif b.kind == "table":
-            out.append("| " + " | ".join(_md_cell(h) for h in b.headers) + " |\n|" + "---|" * len(b.headers) + "\n"
-                       + "\n".join("| " + " | ".join(_md_cell(c) for c in row) + " |" for row in b.rows))
-        elif b.kind == "figure":
-            out.append(f"![{b.text}]({Path(b.path).name})\n\n*{b.text}*")
-    return "\n\n".join(out) + "\n"
-
-
-def _slug(text: str, taken: set[str]) -> str:
-    base = "-".join("".join(c if c.isalnum() else " " for c in text.lower()).split())[:60] or "section"
-    slug, k = base, 2
-    while slug in taken:
-        slug, k = f"{base}-{k}", k + 1
-    taken.add(slug)
-    return slug
-
-
-def to_html(blocks: list[Block], base: Path) -> str:
-    """A self-contained HTML page (figures embedded as base64 PNG) with a table of contents of
-    the h2 and h3 headings after the title."""
-    body, toc, taken = [], [], set()
-    for b in blocks:
-        if b.kind in ("h1", "h2", "h3"):
-            anchor = _slug(b.text, taken)
-            body.append(f'<{b.kind} id="{anchor}">{html.escape(b.text)}</{b.kind}>')
-            if b.kind != "h1":
-                toc.append((b.kind, anchor, b.text))
-        elif b.kind == "p":
-            body.append(f"<p>{html.escape(b.text)}</p>")
-        elif b.kind == "pre":
-            body.append(f"<pre>{html.escape(b.text)}</pre>")
-        elif b.kind == "table":
-            head = "".join(f"<th>{html.escape(str(h))}</th>" for h in b.headers)
-            rows = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in b.rows)
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
-        elif b.kind == "figure":
-            data = base64.b64encode((base / Path(b.path).name).read_bytes()).decode()
-            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(b.text)}">'
-                        f"<figcaption>{html.escape(b.text)}</figcaption></figure>")
-    items, level = [], "h2"
-    for kind, anchor, text in toc:
-        if kind == "h3" and level == "h2":
-            items.append("<ul>")
-        elif kind == "h2" and level == "h3":
-            items.append("</ul>")
-        items.append(f'<li><a href="#{anchor}">{html.escape(text)}</a></li>')
-        level = kind
-    if level == "h3":
-        items.append("</ul>")
-    nav = '<nav id="contents"><h2>Contents</h2><ul>' + "".join(items) + "</ul></nav>"
-    first = 1 if body and body[0].startswith("<h1") else 0
-    body.insert(first, nav)
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}"
-             "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #bbb;padding:3px 6px}"
-             "th{background:#eee}img{max-width:100%}pre{background:#f6f6f6;padding:.5em;font-size:80%;overflow:auto}"
-             "nav{background:#f6f6f6;padding:.2em 1em;margin:1em 0}nav h2{font-size:110%}")
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>ltplan paper reproduction</title>"
-            f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
-
-
-def draw_figures(res: PaperResults) -> dict[str, str]:
-    """Draw every figure of the report into ``res.out_dir``: key -> path."""
-    out = res.out_dir
-    figures: dict[str, str] = {}
-    if res.sine_steer_results:
-        figures["fig4"] = str(out / "fig4_sine_steer.png")
-        plot_fig4(res.sine_steer_results, Path(figures["fig4"]))
-    window = manoeuvre_window(res.scenario) if res.scenario is not None else None
-    for exp, horizon, ay in EXPERIMENTS:
-        runs = [r for r in res.runs if r.experiment == exp]
-        states, loads = ("fig7", "fig8") if exp == "exp2" else ("fig9", "fig10")
-        cond = f"N = {horizon}" + (f", |a_y| <= {ay:g} g" if ay else "")
-        if runs:
-            figures[states] = str(out / f"{states}_planner_states_N{horizon}.png")
-            plot_planner_states(runs, res.scenario, Path(figures[states]), f"Fig. {states[3:]}: planner states, {cond}")
-        if runs and exp == "exp3":
-            figures["fig_lat_acc_N13"] = str(out / f"lateral_acceleration_N{horizon}.png")
-            plot_lateral_acceleration(runs, Path(figures["fig_lat_acc_N13"]),
-                                      f"Lateral acceleration in the evasive manoeuvre, {cond}", window)
-        new = [r for r in runs if r.model == "double_track"]
-        if new:
-            figures[loads] = str(out / f"{loads}_load_transfer_N{horizon}.png")
-            plot_load_transfer(new, Path(figures[loads]), f"Fig. {loads[3:]}: new planner, {cond}", window)
-    for horizon in sorted({r.horizon for r in res.closed_loop}, reverse=True):
-        runs = [r for r in res.closed_loop if r.horizon == horizon]
-        key = f"fig_exp5_N{horizon}"
-        figures[key] = str(out / f"exp5_planned_vs_driven_N{horizon}.png")
-        plot_planned_vs_driven(runs, res.scenario, Path(figures[key]),
-                               f"Experiment 5: driven paths and earlier plans in closed loop, N = {horizon}", window)
-    return figures
-
-
-def write_report(res: PaperResults, command: str = "ltplan paper") -> dict:
-    """Draw the figures and write report.md, report.html and summary.json into ``res.out_dir``.
-
-    Returns the summary (also written as ``summary.json``).
-    """
-    out = res.out_dir
-    figures = draw_figures(res)
-    closed = closed_loop_verdict(res.closed_loop) if res.closed_loop else None
-    findings = check_findings(res)
-    timing = timing_table(res.runs, res.baseline)
-    machine = machine_description()
-    blocks = build_blocks(res, findings, timing, figures, machine, command, closed)
-    (out / "report.md").write_text(to_markdown(blocks), encoding="utf-8")
-    (out / "report.html").write_text(to_html(blocks, out), encoding="utf-8")
-    summary = {
-        "ltplan_version": __version__, "created": _dt.datetime.now().isoformat(timespec="seconds"),
-        "command": command, "quick": res.quick, "interrupted": res.interrupted, "codegen": res.codegen,
-        "wall_time_s": res.wall_time_s, "compile_time_s": res.compile_time_s, "machine": machine,
-        "experiment1": res.sine_steer,
-        "runs": [dict(experiment=r.experiment, label=r.label, model=r.model, cg_factor=r.cg_factor,
-                      horizon=r.horizon, a_y_max_g=r.a_y_max_g, csv=r.csv, **{"summary": r.summary}) for r in res.runs],
-        "findings": findings, "timing": timing, "timing_repeats_ms": res.timing_repeats,
-        "experiment5": None if closed is None else {
-            "verdict": closed, "runs": [dict(label=r.planner_label, model=r.model, cg_factor=r.cg_factor,
-                                             horizon=r.horizon, metrics=r.metrics, outcome=r.summary["outcome"],
-                                             csv=r.csv) for r in res.closed_loop]}, "paper_table1_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1.items()},
-        "criteria": CRITERIA, "parameters": [dict(zip(("parameter", "value", "unit", "source"), r))
-                                             for r in parameter_rows(res)],
-        "figures": {k: Path(v).name for k, v in figures.items()},
-        "planned_runs": [dict(experiment=e, horizon=n, a_y_max_g=a, label=lab) for e, n, a in EXPERIMENTS
-                         for lab, _, _ in PLANNER_RUNS],
-        "g": G,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n", encoding="utf-8")
-    return summary
