@@ -77,16 +77,17 @@ def to_html(blocks: list[Block], base: Path) -> str:
             data = base64.b64encode((base / Path(b.path).name).read_bytes()).decode()
             body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(b.text)}">'
                         f"<figcaption>{html.escape(b.text)}</figcaption></figure>")
-    items, level = [], "h2"
+    sections: list[tuple[str, str, list]] = []  # (anchor, text, [(anchor, text) of its h3])
     for kind, anchor, text in toc:
-        if kind == "h3" and level == "h2":
-            items.append("<ul>")
-        elif kind == "h2" and level == "h3":
-            items.append("</ul>")
-        items.append(f'<li><a href="#{anchor}">{html.escape(text)}</a></li>')
-        level = kind
-    if level == "h3":
-        items.append("</ul>")
+        if kind == "h2" or not sections:
+            sections.append((anchor, text, []))
+        else:
+            sections[-1][2].append((anchor, text))
+    items = []
+    for anchor, text, subs in sections:
+        inner = "".join(f'<li><a href="#{a}">{html.escape(t)}</a></li>' for a, t in subs)
+        items.append(f'<li><a href="#{anchor}">{html.escape(text)}</a>' + (f"<ul>{inner}</ul>" if inner else "")
+                     + "</li>")
     nav = '<nav id="contents"><h2>Contents</h2><ul>' + "".join(items) + "</ul></nav>"
     first = 1 if body and body[0].startswith("<h1") else 0
     body.insert(first, nav)
