@@ -22,6 +22,13 @@ from ..road import Road
 DEG = 180.0 / math.pi
 
 
+def _road_box(road: Road, s_range: tuple[float, float], edges: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """x and y [m] of both road edges over ``s_range``: the extent of the road in the window."""
+    s = np.linspace(s_range[0], s_range[1], 200)
+    pts = [road.to_cartesian(s, np.full_like(s, y_e)) for y_e in edges]
+    return np.concatenate([np.asarray(p[0]) for p in pts]), np.concatenate([np.asarray(p[1]) for p in pts])
+
+
 def _road_lines(ax, road: Road, s_range: tuple[float, float], edges: tuple[float, float], lane_centre: float) -> None:
     s = np.linspace(s_range[0], s_range[1], 400)
     for y_e, style in ((edges[0], "k-"), (edges[1], "k-"), (lane_centre, "k:")):
@@ -44,9 +51,12 @@ def plot_trajectory(log, road: Road, vehicle, path: Path, edges: tuple[float, fl
     inside = inside if inside.size else np.arange(log.n_steps)
     x_all, y_all = log.column("x"), log.column("y")
     xw, yw = x_all[inside], y_all[inside]
-    stretched = np.ptp(yw) + 10.0 < 0.1 * np.ptp(xw)  # a long straight: equal axes would flatten it
-    ratio = 0.3 if stretched else float(np.clip((np.ptp(yw) + 20.0) / (np.ptp(xw) + 20.0), 0.25, 0.8))
-    fig, ax = plt.subplots(figsize=(12, 1.4 + 11 * ratio))
+    bx, by = _road_box(road, window, edges)
+    bx, by = np.concatenate([bx, xw]), np.concatenate([by, yw])
+    x_lim, y_lim = (bx.min() - 5.0, bx.max() + 5.0), (by.min() - 3.0, by.max() + 3.0)
+    ratio = (y_lim[1] - y_lim[0]) / (x_lim[1] - x_lim[0])
+    stretched = ratio < 0.08  # a long straight: equal axes would flatten it
+    fig, ax = plt.subplots(figsize=(12, 1.8 + 10.5 * (0.3 if stretched else min(ratio, 0.8))))
     _road_lines(ax, road, (window[0] - 5.0, window[1] + 5.0), edges, lane_centre)
     name = planner_display_name(log.planner)
     ax.plot(xw, yw, "b-", lw=1.4, label=f"ego ({name} planner)")
@@ -70,13 +80,11 @@ def plot_trajectory(log, road: Road, vehicle, path: Path, edges: tuple[float, fl
     ax.set_ylabel("y [m]")
     ax.set_title(f"{log.scenario}: {name} planner, N = {log.horizon}, {log.vehicle}, s = {window[0]:.0f} to "
                  f"{window[1]:.0f} m (obstacles hatched, same colour = same instant)", fontsize=10)
+    ax.set_xlim(*x_lim)
+    ax.set_ylim(*y_lim)
     if stretched:  # shapes keep their size in data units
-        ax.set_xlim(xw.min() - 5.0, xw.max() + 5.0)
-        ax.set_ylim(min(yw.min(), edges[0]) - 3.0, max(yw.max(), edges[1]) + 3.0)
         ax.text(0.99, 0.02, "y axis stretched", transform=ax.transAxes, ha="right", fontsize=8)
     else:
-        ax.set_xlim(xw.min() - 10.0, xw.max() + 10.0)
-        ax.set_ylim(yw.min() - 10.0, yw.max() + 10.0)
         ax.set_aspect("equal", adjustable="box")
     ax.legend(loc="upper left", fontsize=9)
     fig.tight_layout()
