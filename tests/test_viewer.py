@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
 import importlib.util
 import json
 import re
@@ -29,9 +28,8 @@ from ltplan.viewer.html import DATA_ID, build_html
 
 
 def _run_to_dir(sc, vehicle, out, label, planner):
-    """``run_to_dir`` with or without its ``vehicle`` argument (later versions take the planner's)."""
-    if "vehicle" in inspect.signature(run_to_dir).parameters:
-        return run_to_dir(sc, vehicle, out, label, plots=False, planner=planner)
+    """``run_to_dir`` of the planner (whose vehicle the run takes)."""
+    assert planner.vehicle is vehicle or planner.vehicle == vehicle
     return run_to_dir(sc, out, label, plots=False, planner=planner)
 
 
@@ -338,12 +336,11 @@ def test_page_without_side_files_runs_in_the_browser(browser, short_runs, tmp_pa
     assert state["egos"][0]["x"] == pytest.approx(read_csv(plain)["x"][30], abs=1e-3)
 
 
-def test_view_through_the_ltplan_cli(short_runs, tmp_path, monkeypatch, capsys):
+def test_view_through_the_ltplan_cli(short_runs, tmp_path, capsys):
     """As registered in ltplan.cli (one entry of SUBCOMMANDS): bad input is one line, exit 2."""
     from ltplan import cli
 
-    if command.register not in cli.SUBCOMMANDS:
-        monkeypatch.setattr(cli, "SUBCOMMANDS", [*cli.SUBCOMMANDS, command.register])
+    assert "view" in cli.SUBCOMMANDS
     out = tmp_path / "cli.html"
     assert cli.main(["view", *map(str, short_runs), "--out", str(out)]) == 0
     assert len(embedded(out.read_text())["runs"]) == 2

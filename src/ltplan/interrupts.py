@@ -37,6 +37,11 @@ class InterruptLatch:
     def hit(self) -> bool:
         return InterruptLatch._pending
 
+    @classmethod
+    def active(cls) -> bool:
+        """True while any latch is active in this process."""
+        return cls._depth > 0
+
     def __enter__(self) -> "InterruptLatch":
         InterruptLatch._depth += 1
         if threading.current_thread() is not threading.main_thread():

@@ -6,6 +6,8 @@ Used by ``ltplan run`` and by the paper reproduction. Outputs for a run labelled
   (documented in the README, "Run log columns"), each header ``name [unit]``;
 - ``LABEL_trajectory.png`` (x/y path with ego and obstacles to scale at a few instants) and
   ``LABEL_states.png`` (lateral position, yaw rate, speed and steering against s);
+- ``LABEL_plans.npz``: the plan of every step and the road's polylines (:mod:`ltplan.planlog`),
+  read by ``ltplan view``;
 - ``LABEL_summary.json``: the run's key numbers (:func:`summarise`), among them ``outcome``
   (``completed``, ``collision``, ``stopped: no collision-free plan``, ``interrupted`` or
   ``numerical failure at step k``) and ``fallback_counts`` (steps per fallback kind).
@@ -24,11 +26,15 @@ from typing import Callable
 
 import numpy as np
 
+from .analysis.metrics import planned_paths
+import dataclasses
+
+from .constants import G
 from .csvlog import CsvAppender
+from .planlog import write_run_plans
 from .planner import Planner
 from .scenario import Scenario
 from .simulation import SimLog, log_units, simulate
-from .constants import G
 from .vehicle import VehicleParams
 
 
@@ -44,16 +50,32 @@ def run_label(scenario: Scenario, vehicle: VehicleParams) -> str:
     return f"{scenario.name}_{scenario.planner.model}_N{scenario.planner.horizon}_{vehicle.name}".replace("@", "_")
 
 
+def build_planner(scenario: Scenario, **solver_changes) -> Planner:
+    """The planner of ``scenario``: its vehicle, its planner settings and its solver options with
+    ``solver_changes`` applied (e.g. ``codegen=True``, ``solver="fatrop"``).
+
+    The one place in the pipeline layer (CLI, experiments) that constructs a :class:`Planner`.
+    """
+    return Planner(scenario.vehicle, scenario.planner, dataclasses.replace(scenario.solver, **solver_changes))
+
+
+def compiled_library(planner: Planner):
+    """The planner's compiled NLP (:class:`ltplan.codegen.CompiledLibrary`: ``cached``,
+    ``compile_time_s``), or None without code generation."""
+    return planner.backend.compiled
+
+
 def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
                progress: Callable[[int, int, dict], None] | None = None, plots: bool = True,
                planner: Planner | None = None, plant=None) -> RunOutput:
-    """Simulate ``scenario`` and write its CSV (incrementally), plots and summary into ``out_dir``.
+    """Simulate ``scenario`` and write its CSV (incrementally), plan side file, plots and summary
+    into ``out_dir``.
 
-    ``planner``: default ``Planner(scenario.vehicle, scenario.planner, scenario.solver)``.
-    ``plant``: what the planner drives (default: its own model, the paper's set-up; or
-    :class:`ltplan.closedloop.EightDofPlant`), whose extra columns join the CSV.
+    ``planner``: default :func:`build_planner` of the scenario; the run's vehicle is the
+    planner's. ``plant``: what the planner drives (default: its own model, the paper's set-up;
+    or :class:`ltplan.closedloop.EightDofPlant`), whose extra columns join the CSV.
     """
-    planner = planner or Planner(scenario.vehicle, scenario.planner, scenario.solver)
+    planner = planner or build_planner(scenario)
     vehicle = planner.vehicle
     label = label or run_label(scenario, vehicle)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -62,7 +84,8 @@ def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
         units.update(plant.units)
     csv_path = out_dir / f"{label}.csv"
     with CsvAppender(csv_path, units) as appender:
-        log = simulate(scenario, planner=planner, plant=plant, progress=progress, on_row=appender.append)
+        log = simulate(scenario, planner, plant, progress=progress, on_row=appender.append)
+    write_run_plans(log, planner.model.state_names, scenario, vehicle, csv_path)
     summary = summarise(log, scenario, vehicle)
     (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     figures: list[Path] = []
@@ -70,9 +93,11 @@ def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
         from .plots.run import plot_states, plot_trajectory
 
         figures = [out_dir / f"{label}_trajectory.png", out_dir / f"{label}_states.png"]
+        plans = planned_paths(log.plans, planner.model.ix("s"), planner.model.ix("y_e"))
+        ts = scenario.planner.ts_s
         plot_trajectory(log, scenario.road, vehicle, figures[0], (scenario.y_right_edge_m, scenario.y_left_edge_m),
-                        scenario.y_ref_m, [(o.length_m, o.width_m) for o in scenario.obstacles])
-        plot_states(log, figures[1], [o.s0_m for o in scenario.obstacles if o.v_t_mps == 0])
+                        scenario.y_ref_m, [(o.length_m, o.width_m) for o in scenario.obstacles], plans=plans, ts_s=ts)
+        plot_states(log, figures[1], [o.s0_m for o in scenario.obstacles if o.v_t_mps == 0], plans=plans, ts_s=ts)
     if log.interrupted:
         raise KeyboardInterrupt
     return RunOutput(log=log, csv_path=csv_path, summary=summary, figures=figures)

@@ -76,14 +76,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(runs)} run(s) ({n_plans} with plans): " + ", ".join(r.name for r in runs))
     print("Wrote " + ", ".join(written))
     return 0
-
-
-def register(subparsers) -> None:
-    """Add ``view`` to the ``ltplan`` subcommands (an entry of ``ltplan.cli.SUBCOMMANDS``)."""
-    from ..cli import _make_subparser
-
-    parser = _make_subparser(subparsers, "view", help="animate and compare runs in a self-contained HTML viewer",
-                             description=DESCRIPTION, epilog=EPILOG)
-    add_arguments(parser)
-    parser.set_defaults(handler=run)
-
