@@ -112,7 +112,7 @@ class Obstacle:
 
 def ellipse_semi_axes(ego_length_m: float, ego_width_m: float, obs_length_m: float,
                       obs_width_m: float, y_buffer_m: float = 0.15) -> tuple[float, float]:
-    """Semi-axes of the collision ellipse around an obstacle (spec fix F9).
+    """Semi-axes of the collision ellipse around an obstacle (docs/model.md §3.5, F9).
 
     The ego centre must stay outside the rectangle of half-sizes
     ``Dl = (L_ego + L_obs) / 2`` and ``Dw = (W_ego + W_obs) / 2 + y_buffer``; the

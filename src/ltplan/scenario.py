@@ -2,7 +2,7 @@
 
 Scenario files are TOML (format in the README, "Scenario files"); the built-in scenarios ship as
 files in ``ltplan/data/scenarios`` (``paper``: static car + oncoming car, paper Fig. 6 with the
-numbers of ``experiments.md``; ``curve``: a stopped car in a 150 m radius curve).
+numbers of ``docs/model.md`` §5.0; ``curve``: a stopped car in a 150 m radius curve).
 """
 
 from __future__ import annotations

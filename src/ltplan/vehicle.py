@@ -51,8 +51,8 @@ PRESETS = ("suv", "sedan", "van")
 class VehicleParams:
     """Everything the four vehicle models need, in SI units.
 
-    Attributes (symbol in ``spec/models.md`` in brackets)
-    ----------------------------------------------------
+    Attributes (symbol of ``docs/model.md`` §1 in brackets)
+    -------------------------------------------------------
     mass_kg [m], sprung_mass_kg [m_s]; yaw_inertia_kgm2 [I_z];
     roll_inertia_sprung_kgm2 [I_xs, sprung mass about its own CG];
     l_f_m, l_r_m [CG to front / rear axle]; h_cg_m [total CG height];

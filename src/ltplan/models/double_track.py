@@ -1,6 +1,6 @@
 """The new planner model: double track with steady-state lateral and roll load transfer.
 
-Paper eqs. 3-7 with spec fixes F2-F6. States ``[v_x, psi_e, y_e, s, v_y, r, x_t, zeta_CA]``,
+Paper eqs. 3-7 with fixes F2-F6 (docs/model.md §2.3). States ``[v_x, psi_e, y_e, s, v_y, r, x_t, zeta_CA]``,
 inputs ``[delta, F_X, u_CA]`` (road-wheel angle [rad], total longitudinal force [N]); no
 wheel-speed states. Wheel order everywhere: ``fl, fr, rl, rr``.
 

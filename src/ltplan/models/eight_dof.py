@@ -1,4 +1,4 @@
-"""8-DOF vehicle model with Magic Formula tyres and dynamic load transfer (spec section 4).
+"""8-DOF vehicle model with Magic Formula tyres and dynamic load transfer (docs/model.md §2.5).
 
 Degrees of freedom: longitudinal, lateral, yaw, roll of the sprung mass about the roll axis, and
 the spin of the four wheels (Shim & Ghike 2007 form). Position is kept in Frenet coordinates.

@@ -1,4 +1,4 @@
-"""Kinematic bicycle planner model, CG-referenced (Polack et al. 2017) in Frenet form, spec F1.
+"""Kinematic bicycle planner model, CG-referenced (Polack et al. 2017) in Frenet form (docs/model.md §2.2, F1).
 
 States ``[v, psi_e, y_e, s, x_t, zeta_CA]``; inputs ``[delta, A, u_CA]``. It knows the wheelbase
 and CG position but nothing of mass, inertia, CG height or tyres: it is neutral-steer. Traction is

@@ -1,4 +1,4 @@
-"""Particle (point-mass) planner model, paper eq. 1 (spec section 1).
+"""Particle (point-mass) planner model, paper eq. 1 (docs/model.md §2.1).
 
 States ``[v_t, psi_e, y_e, s, x_t, zeta_CA]``; inputs ``[psidot_p, a_t, u_CA]``. The model knows
 nothing of the vehicle but its friction: traction is the friction circle
