@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Planner computation-time benchmark (spec experiments.md, Experiment 4; paper Table 1).
+"""Planner computation-time benchmark (experiment 4, docs/model.md §5.4; paper Table 1).
 
 For each planner (particle, kinematic, new = double_track) and horizon (N = 13 and N = 25) this
 runs the built-in ``paper`` scenario (SUV, full 20 s = 200 receding-horizon steps, each planner
@@ -914,7 +914,7 @@ def _format_rti_quality(name: str, q: dict) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description="Per-step solve time of ltplan's planners against a paper-style CasADi Opti baseline "
-                    "(spec Experiment 4), with a same-solution check and the real-time iteration's quality loss; prints a "
+                    "(experiment 4, docs/model.md §5.4), with a same-solution check and the real-time iteration's quality loss; prints a "
                     "table and writes JSON.")
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=("particle", "kinematic", "new", "double_track"),
                     help="planners to run (default: all three)")

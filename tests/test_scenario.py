@@ -1,4 +1,4 @@
-"""Scenario files: the built-ins carry the numbers of experiments.md, bad files give one clear
+"""Scenario files: the built-ins carry the numbers of docs/model.md §5.0, bad files give one clear
 InputError naming the file and the field, and a spline road ("points") loads and runs."""
 
 from __future__ import annotations

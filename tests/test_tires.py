@@ -137,7 +137,7 @@ def _k_y_hand(fz):
 
 
 def test_magic_formula_cornering_stiffness_at_suv_static_loads(suv, mf):
-    """K_y at the SUV's static wheel loads: about 58.8 kN/rad front, 48.8 kN/rad rear (spec)."""
+    """K_y at the SUV's static wheel loads: about 58.9 kN/rad front, 48.9 kN/rad rear (docs/model.md §6.4)."""
     fz_f, fz_r = suv.static_wheel_loads_N()
     assert float(mf.cornering_stiffness(fz_f)) == pytest.approx(_k_y_hand(fz_f), rel=1e-12)
     assert float(mf.cornering_stiffness(fz_f)) == pytest.approx(58.8e3, abs=100)

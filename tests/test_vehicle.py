@@ -19,7 +19,7 @@ WHEELS = ("fl", "fr", "rl", "rr")
 # -- static loads -----------------------------------------------------------------------------
 
 def test_suv_static_wheel_loads(suv):
-    """Per-wheel static load m g l_r / (2L) front, m g l_f / (2L) rear (spec: 5268 N / 3855 N)."""
+    """Per-wheel static load m g l_r / (2L) front, m g l_f / (2L) rear (docs/model.md §6.4: 5268 N / 3855 N)."""
     m, l_f, l_r = 1860.0, 1.2466, 1.7034  # suv.toml
     L = l_f + l_r
     front, rear = suv.static_wheel_loads_N()
@@ -120,7 +120,7 @@ def test_cg_height_variant_via_loader(suv):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_presets_load_and_cite_their_source(name):
-    """Every preset loads and its file keeps a source line (spec vehicles.md)."""
+    """Every preset loads and its file keeps a source line (docs/model.md §6)."""
     vehicle = load_vehicle(name)
     text = preset_path(name).read_text(encoding="utf-8")
     assert re.search(r"^#\s*Source:\s*\S", text, re.MULTILINE), f"{name}.toml has no '# Source:' line"
@@ -130,14 +130,14 @@ def test_presets_load_and_cite_their_source(name):
 
 @pytest.mark.parametrize("name, total, sprung", [("suv", 1860.0, 1590.0), ("sedan", 1093.3, 965.7),
                                                  ("van", 1478.9, 1316.6)])
-def test_preset_masses_match_spec(name, total, sprung):
-    """Masses are the values tabulated in spec vehicles.md."""
+def test_preset_masses_match_documented_values(name, total, sprung):
+    """Masses are the values tabulated in docs/model.md §6.1 and §6.2."""
     vehicle = load_vehicle(name)
     assert (vehicle.mass_kg, vehicle.sprung_mass_kg) == (total, sprung)
 
 
 def test_suv_understeer_gradient(suv):
-    """The SUV is slightly understeering: K_us about 0.6 deg/g (spec vehicles.md)."""
+    """The SUV is slightly understeering: K_us about 0.6 deg/g (docs/model.md §6.4)."""
     k_us_deg_per_g = math.degrees(suv.understeer_gradient_rad_per_mps2()) * G
     assert 0.55 <= k_us_deg_per_g <= 0.65
 

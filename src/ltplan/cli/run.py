@@ -46,9 +46,13 @@ def add_parser(subparsers) -> None:
                         "through the tracking NMPC (closed loop, 0.05 s)")
     p.add_argument("--codegen", action="store_true",
                    help="compile the planner's NLP to C first (cached; faster solves)")
-    p.add_argument("--solver", choices=("ipopt", "fatrop"), default="ipopt",
-                   help="NLP solver: ipopt (default) or fatrop (the same NLP in stage-wise form, "
-                        "Riccati-based interior point: shorter worst-case steps, slower median)")
+    from ..solvers import available_solvers  # the registry (imports no numerical package)
+
+    p.add_argument("--solver", choices=available_solvers(), default="ipopt",
+                   help="solver back end: ipopt (default); fatrop (the same NLP in stage-wise form, "
+                        "Riccati-based interior point: shorter worst-case steps); rti (real-time "
+                        "iteration: one Gauss-Newton SQP step per planner step); opti (the paper-style "
+                        "CasADi Opti formulation, for comparison)")
     add_out_option(p, "run-out")
     p.add_argument("--no-plots", action="store_true", help="write the CSV and summary only")
     p.set_defaults(handler=cmd_run)
