@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import json
 
 import numpy as np
@@ -11,35 +9,19 @@ import pytest
 
 from ltplan.csvlog import read_csv
 from ltplan.errors import InputError
-from ltplan.planlog import (plans_path, read_plans, road_fingerprint, road_polylines, write_plans,
-                            write_run_plans)
+from ltplan.planlog import plans_path, read_plans, road_fingerprint, road_polylines, write_plans
 from ltplan.planner import Planner
 from ltplan.road import SegmentRoad
-from ltplan.runner import run_to_dir
-from ltplan.scenario import load_scenario
 from ltplan.vehicle import load_vehicle
+
+import run_helpers
 
 HORIZON = 10
 
 
-def _run_to_dir(sc, vehicle, out, label, planner):
-    """``run_to_dir`` with or without its ``vehicle`` argument (later versions take the planner's)."""
-    if "vehicle" in inspect.signature(run_to_dir).parameters:
-        return run_to_dir(sc, vehicle, out, label, plots=False, planner=planner)
-    return run_to_dir(sc, out, label, plots=False, planner=planner)
-
-
 def make_run(out, scenario="paper", model="particle", duration=3.0, label=None, s0=None, side=True):
-    """A short real run into ``out`` (CSV, summary) plus its side file; returns (csv, log, scenario)."""
-    sc = load_scenario(scenario)
-    sc = dataclasses.replace(sc, duration_s=duration, **({} if s0 is None else {"ego_s0_m": s0}))
-    sc = sc.with_planner(model=model, horizon=HORIZON)
-    vehicle = load_vehicle("suv")
-    planner = Planner(vehicle, sc.planner)
-    res = _run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", planner)
-    if side:
-        write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
-    return res.csv_path, res.log, sc
+    """A short real run into ``out`` (CSV, summary, side file); returns (csv, log, scenario)."""
+    return run_helpers.make_run(out, scenario, model, duration, HORIZON, label, side, s0)
 
 
 @pytest.fixture(scope="module")

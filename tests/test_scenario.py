@@ -11,7 +11,6 @@ import pytest
 
 from ltplan.errors import InputError
 from ltplan.road import SegmentRoad, SplineRoad, StraightRoad
-from ltplan.runner import run_to_dir
 from ltplan.scenario import load_scenario, scenario_path
 from ltplan.simulation import simulate
 from ltplan.vehicle import G

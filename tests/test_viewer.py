@@ -4,7 +4,6 @@ GIF writer, and the page in a real headless Chromium (skipped, with the reason, 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib.util
 import json
 import re
@@ -17,33 +16,19 @@ import pytest
 
 from ltplan.csvlog import read_csv, write_csv
 from ltplan.errors import InputError
-from ltplan.planlog import plans_path, read_plans, write_run_plans
-from ltplan.planner import Planner
-from ltplan.runner import run_to_dir
+from ltplan.planlog import plans_path, read_plans
 from ltplan.scenario import load_scenario
 from ltplan.vehicle import load_vehicle
 from ltplan.viewer import command, write_viewer
 from ltplan.viewer.data import find_run_csvs, load_runs, page_data
 from ltplan.viewer.html import DATA_ID, build_html
 
-
-def _run_to_dir(sc, vehicle, out, label, planner):
-    """``run_to_dir`` of the planner (whose vehicle the run takes)."""
-    assert planner.vehicle is vehicle or planner.vehicle == vehicle
-    return run_to_dir(sc, out, label, plots=False, planner=planner)
+import run_helpers
 
 
 def make_run(out, scenario="paper", model="particle", duration=3.0, horizon=10, label=None, side=True, s0=None):
-    """A real run into ``out`` (CSV, summary) plus its plan side file; returns the CSV path."""
-    sc = load_scenario(scenario)
-    sc = dataclasses.replace(sc, duration_s=duration, **({} if s0 is None else {"ego_s0_m": s0}))
-    sc = sc.with_planner(model=model, horizon=horizon)
-    vehicle = load_vehicle("suv")
-    planner = Planner(vehicle, sc.planner)
-    res = _run_to_dir(sc, vehicle, out, label or f"{scenario}_{model}", planner)
-    if side:
-        write_run_plans(res.log, planner.model.state_names, sc, vehicle, res.csv_path)
-    return res.csv_path
+    """A real run into ``out`` (CSV, summary, plan side file); returns the CSV path."""
+    return run_helpers.make_run(out, scenario, model, duration, horizon, label, side, s0)[0]
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ for the tracking metrics (:meth:`EightDofPlant.metrics`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import casadi as ca
-import numpy as np
 
 from .base import VehicleModel, make_model
 from .parameters import is_symbolic
