@@ -7,11 +7,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ltplan.collision import ELLIPSE_FIELDS
+from ltplan.collision import COLLISION
 from ltplan.config import PlannerConfig, SolverOptions
 from ltplan.models import build_model
 from ltplan.models.parameters import VEHICLE_FIELDS, vehicle_vector
-from ltplan.obstacles import ellipse_semi_axes
+from ltplan.obstacles import Obstacle, ellipse_semi_axes
 from ltplan.problem import PlannerProblem
 from ltplan.solvers import make_backend
 from ltplan.vehicle import G, load_vehicle
@@ -41,8 +41,8 @@ def test_collision_rows_use_eqs_10_11_at_node_times(suv, model, zeta):
     np.testing.assert_allclose(np.hstack(prob.unpack(w)[0]), np.hstack(states))
     s0, y0, v_t, v_n, a_t, a_n = 30.0, 2.0, -5.0, -0.4, 1.5, 0.3
     dl_ss, dw = ellipse_semi_axes(suv.length_m, suv.width_m, 4.8, 1.9, 0.15)
-    row = dict(active=1.0, s0=s0, y0=y0, v_t=v_t, v_n=v_n, a_t=a_t, a_n=a_n, dl=dl_ss, dw=dw)
-    obs = np.array([[row[f] for f in ELLIPSE_FIELDS]])
+    car = Obstacle("car", 4.8, 1.9, s0, y0, v_t, v_n, a_t, a_n)
+    obs = COLLISION.parameters(car, suv.length_m, suv.width_m, 0.15, 0.0, ts * np.arange(N + 1))[None, :]
     p = prob.parameters(vehicle_vector(suv), states[0], np.zeros(prob.nu), np.zeros(N + 1), 0.0, 20.0, obs)
     assert p.size == prob.n_p
     g = np.asarray(g_fn(w, p)).ravel()
@@ -59,7 +59,7 @@ def test_collision_rows_use_eqs_10_11_at_node_times(suv, model, zeta):
     assert np.abs(g[idx] - static).max() > 0.1  # the prediction really moves the obstacle
     assert np.all(prob.lbg[idx] == 0.0) and np.all(np.isinf(prob.ubg[idx]))
     obs_off = obs.copy()
-    obs_off[0, ELLIPSE_FIELDS.index("active")] = 0.0
+    obs_off[0, 2:2 + N + 1] = 0.0  # every node's active flag (slot layout: dl, dw, active_0..N, ...)
     p_off = prob.parameters(vehicle_vector(suv), states[0], np.zeros(prob.nu), np.zeros(N + 1), 0.0, 20.0, obs_off)
     np.testing.assert_array_equal(np.asarray(g_fn(w, p_off)).ravel()[idx], 0.0)
 
@@ -140,8 +140,8 @@ def test_shift_duals_and_primal_dual_resolve(suv, model):
     prob = PlannerProblem(PlannerConfig(model=model, horizon=N, ts_s=ts, max_obstacles=1))
     backend = make_backend(prob, SolverOptions())
     states, inputs = _straight_states(prob, 20.0, 0.5, ts)
-    dl, dw = ellipse_semi_axes(suv.length_m, suv.width_m, 4.8, 1.9, 0.15)
-    obs = np.array([[1.0, 22.0, -0.5, 0.0, 0.0, 0.0, 0.0, dl, dw]])  # in the way: the ellipse binds
+    car = Obstacle("static car", 4.8, 1.9, 22.0, -0.5)  # in the way: the ellipse binds
+    obs = COLLISION.parameters(car, suv.length_m, suv.width_m, 0.15, 0.0, ts * np.arange(N + 1))[None, :]
     p = prob.parameters(vehicle_vector(suv), states[0], np.zeros(prob.nu), np.zeros(N + 1), 0.0, 20.0, obs)
     bounds = prob.variable_bounds(suv, (-0.8, 4.3))
     plan, raw = backend.solve(p, states, inputs, bounds)

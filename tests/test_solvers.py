@@ -13,7 +13,8 @@ import ltplan
 from ltplan.config import PlannerConfig, SolverOptions
 from ltplan.errors import InputError
 from ltplan.models.parameters import vehicle_vector
-from ltplan.obstacles import ellipse_semi_axes
+from ltplan.collision import COLLISION
+from ltplan.obstacles import Obstacle
 from ltplan.planner import Planner
 from ltplan.problem import PlannerProblem
 from ltplan.scenario import load_scenario
@@ -44,8 +45,8 @@ def _one_solve_problem(suv, model="double_track", N=13):
     states[:, mod.ix("s")] = 2.0 * np.arange(N + 1)
     states[:, mod.ix("x_t")] = 0.1 * np.arange(N + 1)
     inputs = np.zeros((N, mod.nu))
-    dl, dw = ellipse_semi_axes(suv.length_m, suv.width_m, 4.8, 1.9, 0.15)
-    obs = np.array([[1.0, 22.0, -0.5, 0.0, 0.0, 0.0, 0.0, dl, dw]])
+    car = Obstacle("static car", 4.8, 1.9, 22.0, -0.5)
+    obs = COLLISION.parameters(car, suv.length_m, suv.width_m, 0.15, 0.0, prob.config.ts_s * np.arange(N + 1))[None, :]
     p = prob.parameters(vehicle_vector(suv), states[0], np.zeros(mod.nu), np.zeros(N + 1), 0.0, 20.0, obs)
     return prob, p, states, inputs, prob.variable_bounds(suv, (-0.8, 4.3))
 

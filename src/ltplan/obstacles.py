@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Obstacle", "ellipse_semi_axes", "ellipse_value", "footprint", "predict_centre", "rectangle_clearance"]
+__all__ = ["Obstacle", "TrajectoryObstacle", "ellipse_semi_axes", "ellipse_value", "footprint", "predict_centre", "rectangle_clearance"]
 
 
 def predict_centre(s0, y0, v_t, v_n, a_t, a_n, t):
@@ -101,6 +101,15 @@ class Obstacle:
             t = np.asarray(t, float)
         return predict_centre(self.s0_m, self.y0_m, self.v_t_mps, self.v_n_mps, self.a_t_mps2, self.a_n_mps2, t)
 
+    def active(self, t):
+        """1 at every time ``t`` [s]: a constant-acceleration obstacle never disappears."""
+        return np.ones_like(np.asarray(t, dtype=float))
+
+    #: Always present (a :class:`TrajectoryObstacle` disappears when its prediction ends).
+    present = True
+    #: Its rectangle is aligned with the path.
+    heading_offset_rad = 0.0
+
     def at(self, t: float) -> "Obstacle":
         """This obstacle advanced by ``t`` [s]: new position and velocity, same acceleration."""
         t = _finite("t", t)
@@ -108,6 +117,105 @@ class Obstacle:
         return dataclasses.replace(self, s0_m=s, y0_m=y,
                                    v_t_mps=self.v_t_mps + self.a_t_mps2 * t,
                                    v_n_mps=self.v_n_mps + self.a_n_mps2 * t)
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryObstacle:
+    """A rectangular obstacle following a given (predicted) trajectory in the Frenet frame.
+
+    The centre ``(s, y)`` [m] is interpolated linearly in time between the samples; outside the
+    sampled times the obstacle is absent (:meth:`active` is 0, e.g. once its prediction has
+    ended). Times are on the scenario's clock; :meth:`at` moves the obstacle's "now".
+
+    Parameters
+    ----------
+    name : identifier used in reports.
+    length_m, width_m : rectangle size [m], positive.
+    times_s : sample times [s], strictly increasing, at least one.
+    s_m, y_m : Frenet centre at the samples [m].
+    heading_offset : heading relative to the path at the samples [rad] (for the footprint; default 0).
+    t_now_s : the time this view of the obstacle is at [s].
+    """
+
+    name: str
+    length_m: float
+    width_m: float
+    times_s: np.ndarray
+    s_m: np.ndarray
+    y_m: np.ndarray
+    heading_offset: np.ndarray | None = None
+    t_now_s: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise InputError("", "name", "must be a string", self.name)
+        for f in ("length_m", "width_m"):
+            object.__setattr__(self, f, _positive(f, getattr(self, f)))
+        object.__setattr__(self, "t_now_s", _finite("t_now_s", self.t_now_s))
+        t = np.asarray(self.times_s, dtype=float).ravel()
+        if t.size < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise InputError("", "times_s", "must be finite and strictly increasing, with at least one sample")
+        arrays = {"times_s": t}
+        for f in ("s_m", "y_m", "heading_offset"):
+            v = getattr(self, f)
+            v = np.zeros_like(t) if v is None else np.asarray(v, dtype=float).ravel()
+            if v.shape != t.shape or not np.all(np.isfinite(v)):
+                raise InputError("", f, f"must hold {t.size} finite values (one per sample time)")
+            arrays[f] = v
+        for f, v in arrays.items():
+            v.setflags(write=False)
+            object.__setattr__(self, f, v)
+
+    def _interp(self, values: np.ndarray, t):
+        return np.interp(self.t_now_s + np.asarray(t, dtype=float), self.times_s, values)
+
+    def predict(self, t):
+        """Centre ``(s, y)`` [m] at ``t`` [s] from now, interpolated (held at the ends)."""
+        return self._interp(self.s_m, t), self._interp(self.y_m, t)
+
+    def active(self, t):
+        """1 where ``t`` [s] from now lies within the sampled times (1 ns tolerance), else 0."""
+        tt = self.t_now_s + np.asarray(t, dtype=float)
+        return ((tt >= self.times_s[0] - 1e-9) & (tt <= self.times_s[-1] + 1e-9)).astype(float)
+
+    def at(self, t: float) -> "TrajectoryObstacle":
+        """This obstacle ``t`` [s] later."""
+        return dataclasses.replace(self, t_now_s=self.t_now_s + _finite("t", t))
+
+    @property
+    def present(self) -> bool:
+        """Whether the obstacle exists now."""
+        return bool(self.active(0.0))
+
+    @property
+    def s0_m(self) -> float:
+        return float(self.predict(0.0)[0])
+
+    @property
+    def y0_m(self) -> float:
+        return float(self.predict(0.0)[1])
+
+    @property
+    def heading_offset_rad(self) -> float:
+        return float(self._interp(self.heading_offset, 0.0))
+
+    def _rate(self, values: np.ndarray) -> float:
+        if self.times_s.size < 2:
+            return 0.0
+        i = int(np.clip(np.searchsorted(self.times_s, self.t_now_s) - 1, 0, self.times_s.size - 2))
+        return float((values[i + 1] - values[i]) / (self.times_s[i + 1] - self.times_s[i]))
+
+    @property
+    def v_t_mps(self) -> float:
+        """Tangential speed now [m/s] (finite difference of the samples)."""
+        return self._rate(self.s_m)
+
+    @property
+    def v_n_mps(self) -> float:
+        return self._rate(self.y_m)
+
+    a_t_mps2 = 0.0
+    a_n_mps2 = 0.0
 
 
 def ellipse_semi_axes(ego_length_m: float, ego_width_m: float, obs_length_m: float,

@@ -163,17 +163,15 @@ class Planner:
         to 17 IPOPT iterations instead of up to 14).
         """
         mod, col = self.model, COLLISION
-        iy, is_, it, iz = mod.ix("y_e"), mod.ix("s"), mod.ix("x_t"), mod.ix("zeta")
-        i_active, i_dw = col.fields.index("active"), col.fields.index("dw")
+        iy, is_, iz = mod.ix("y_e"), mod.ix("s"), mod.ix("zeta")
         out = states.copy()
-        for o in obstacles:
-            if o[i_active] < 0.5:
+        for p in obstacles:
+            node = col.node(p, slice(1, None))  # nodes 1..N
+            if not np.any(node["active"] > 0.5):
                 continue
-            t = out[1:, it]
-            ell = col.value(o, out[1:, is_] - s_ego, out[1:, iy], t, out[1:, iz], self.config.ts_s)
-            y_o = col.centre(o, t)[1]
-            dw = o[i_dw]
-            on_centre = (ell < 1.0) & (np.abs(out[1:, iy] - y_o) < PUSH_OUT_BAND * dw)
+            ell = col.value(node, out[1:, is_] - s_ego, out[1:, iy], out[1:, iz], self.config.ts_s)
+            y_o, dw = node["y"], node["dw"]
+            on_centre = (node["active"] > 0.5) & (ell < 1.0) & (np.abs(out[1:, iy] - y_o) < PUSH_OUT_BAND * dw)
             if not on_centre.any():
                 continue
             room_left = y_bounds[1] - (y_o + dw)
@@ -243,10 +241,12 @@ class Planner:
 
     # -- one step -----------------------------------------------------------------------------
     def obstacle_parameters(self, obstacles: list[Obstacle], s_ego: float) -> np.ndarray:
-        """Obstacle slot parameters (:data:`ltplan.collision.ELLIPSE_FIELDS`, s relative to the ego)."""
-        veh, col = self.vehicle, COLLISION
-        rows = [col.parameters(o, veh.length_m, veh.width_m, self.config.y_buffer_m, s_ego) for o in obstacles]
-        return np.array(rows, dtype=float).reshape(-1, col.n_fields)
+        """Obstacle slot parameters, one row per obstacle (:mod:`ltplan.collision`: semi-axes,
+        then each obstacle's own prediction at the nodes ``t_k = k T_s``, s relative to the ego)."""
+        veh, col, cfg = self.vehicle, COLLISION, self.config
+        times = cfg.ts_s * np.arange(cfg.horizon + 1)
+        rows = [col.parameters(o, veh.length_m, veh.width_m, cfg.y_buffer_m, s_ego, times) for o in obstacles]
+        return np.array(rows, dtype=float).reshape(-1, col.slot_size(cfg.horizon + 1))
 
     def step(self, x: np.ndarray, u_prev: np.ndarray, obstacles: list[Obstacle], road: Road,
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:

@@ -89,7 +89,9 @@ class PlannerProblem:
         self.n_obstacle_slots = max(config.max_obstacles, 1)
         self.stage, lb_block, ub_block, state_only = self._stage_function(ca.SX)
         self.block_size = len(lb_block)
-        self.n_p = self.nx + self.nu + (N + 1) + 2 + self.collision.n_fields * self.n_obstacle_slots \
+        #: parameters of one obstacle slot (semi-axes and the predicted centre at the N+1 nodes)
+        self.slot_size = self.collision.slot_size(N + 1)
+        self.n_p = self.nx + self.nu + (N + 1) + 2 + self.slot_size * self.n_obstacle_slots \
             + N_VEHICLE_PARAMETERS
         self.n_w = N * (self.nx + self.nu) + self.nx
         lbg, ubg = [np.zeros(self.nx)], [np.zeros(self.nx)]
@@ -120,7 +122,8 @@ class PlannerProblem:
 
         Inputs: scaled ``x_k``, ``u_k``, ``x_{k+1}``; the unscaled input of the previous stage
         (the applied input for k = 0); ``kappa_k``, ``kappa_{k+1}``; references
-        ``[y_ref, v_ref]``; the obstacle slots; the vehicle vector. Outputs: the stage's
+        ``[y_ref, v_ref]``; the obstacle slots at node ``k+1`` (:data:`ltplan.collision.NODE_FIELDS`
+        per slot); the vehicle vector. Outputs: the stage's
         constraint block and residual: the stage cost is ``sum(res^2)`` (every term of eqs. 8-9
         is a weighted square, which also gives the Gauss-Newton Hessian of the real-time
         iteration). Also returns the block's lower and upper bounds.
@@ -139,7 +142,7 @@ class PlannerProblem:
         u_before = sym.sym("u_before", nu)
         kap_k, kap_n = sym.sym("kappa_k"), sym.sym("kappa_n")
         ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
-        obs = sym.sym("obs", col.n_fields * self.n_obstacle_slots)
+        obs = sym.sym("obs", col.n_node_fields * self.n_obstacle_slots)
         if sym is ca.MX:  # the model itself as MX expressions, inlined (no SX function calls)
             veh = VehicleSymbols(ca.MX)
             mx_model = traits.build(veh, cfg, sym=ca.MX)
@@ -188,11 +191,10 @@ class PlannerProblem:
                 add(expr / cfg.a_y_max_mps2, -1.0, 1.0, only_state)
         # curvature condition (8f) at the next node: 1 - kappa y_e > 0
         add(1 - kap_n * xn[ix["y_e"]], 0.05, ca.inf)
-        # collision rows (8e, F9, F12) at the next node, obstacles predicted by eqs. 10-11
-        nf = col.n_fields
+        # collision rows (8e, F9, F12) at the next node, with the obstacles' predicted centres there
+        nf = col.n_node_fields
         for j in range(self.n_obstacle_slots if cfg.max_obstacles else 0):
-            add(col.row(obs[j * nf:(j + 1) * nf], xn[ix["s"]], xn[ix["y_e"]], xn[ix["x_t"]], xn[ix["zeta"]], ts),
-                0.0, ca.inf)
+            add(col.row(obs[j * nf:(j + 1) * nf], xn[ix["s"]], xn[ix["y_e"]], xn[ix["zeta"]], ts), 0.0, ca.inf)
         # output tracking (8): y = [y_e - y_ref, v - v_ref, v - zeta] at nodes 1..N
         y = ca.vertcat(xn[ix["y_e"]] - ref[0], xn[ix["v"]] - ref[1], xn[ix["v"]] - xn[ix["zeta"]])
         res.append(ca.sqrt(ca.DM(cfg.weights.q)) * y)
@@ -210,14 +212,20 @@ class PlannerProblem:
         """The parameter vector's parts (symbolic or numeric): initial state, previous input,
         curvature at the N+1 nodes, references [y_ref, v_ref], obstacle slots, vehicle."""
         nx, nu, N = self.nx, self.nu, self.N
-        cuts = np.cumsum([0, nx, nu, N + 1, 2, self.collision.n_fields * self.n_obstacle_slots,
+        cuts = np.cumsum([0, nx, nu, N + 1, 2, self.slot_size * self.n_obstacle_slots,
                           N_VEHICLE_PARAMETERS])
         return tuple(p[int(a):int(b)] for a, b in zip(cuts[:-1], cuts[1:]))
 
     def stage_args(self, p, k: int, x_k, u_k, x_next, u_before) -> list:
-        """The arguments of :attr:`stage` for stage ``k`` with parameter vector ``p``."""
+        """The arguments of :attr:`stage` for stage ``k`` with parameter vector ``p`` (the
+        obstacle slots' entries at node ``k+1``)."""
         _, _, p_kappa, p_ref, p_obs, p_veh = self.split_parameters(p)
-        return [x_k, u_k, x_next, u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs, p_veh]
+        return [x_k, u_k, x_next, u_before, p_kappa[k], p_kappa[k + 1], p_ref, p_obs[self._node_rows(k + 1)], p_veh]
+
+    def _node_rows(self, k: int) -> list[int]:
+        """Indices in the obstacle block of every slot's :data:`~ltplan.collision.NODE_FIELDS` at node k."""
+        idx = self.collision.node_indices(self.N + 1, k)
+        return [j * self.slot_size + i for j in range(self.n_obstacle_slots) for i in idx]
 
     def assemble(self, sym=ca.SX, stage: ca.Function | None = None) -> dict:
         """The NLP ``{x, p, f, g, res}`` from the stage function, in ``sym`` (``ca.SX`` inlines
@@ -264,9 +272,9 @@ class PlannerProblem:
     def parameters(self, vehicle_p: np.ndarray, x0_rel: np.ndarray, u_prev: np.ndarray,
                    kappa_nodes: np.ndarray, y_ref: float, v_ref: float, obstacles: np.ndarray) -> np.ndarray:
         """Parameter vector. ``vehicle_p``: :func:`~ltplan.models.parameters.vehicle_vector`;
-        ``obstacles``: (n, n_fields) slot parameters (:attr:`collision`), s0 relative to the ego."""
-        slots = np.tile(self.collision.inactive(), (self.n_obstacle_slots, 1))
-        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, self.collision.n_fields)
+        ``obstacles``: (n, slot_size) slot parameters (:attr:`collision`), s relative to the ego."""
+        slots = np.tile(self.collision.inactive(self.N + 1), (self.n_obstacle_slots, 1))
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, self.slot_size)
         if len(obstacles) > self.config.max_obstacles:
             raise InputError("", "obstacles", f"more obstacles than the planner's {self.config.max_obstacles} slots",
                              len(obstacles))

@@ -54,6 +54,9 @@ class Scenario:
     duration_s: float = 20.0
     description: str = ""
     source: str = ""
+    #: A goal region (``goal.reached(row) -> bool`` on a log row: ``t``, ``x``, ``y``, ``heading``,
+    #: ``speed``), or None; the run stops with outcome ``goal reached`` once it holds.
+    goal: object | None = None
 
     def __post_init__(self) -> None:
         self.check_start()
@@ -91,8 +94,11 @@ class Scenario:
                              f"ego starts outside the road (its centre must lie in [{lo:.2f}, {hi:.2f}] m)",
                              self.ego_y0_m)
         for i, o in enumerate(self.obstacles):
-            p = COLLISION.parameters(o, self.vehicle.length_m, width_m, self.planner.y_buffer_m, self.ego_s0_m)
-            if COLLISION.value(p, 0.0, self.ego_y0_m, 0.0, 0.0, self.planner.ts_s) < 1.0:
+            if not o.present:
+                continue
+            now = COLLISION.node(COLLISION.parameters(o, self.vehicle.length_m, width_m, self.planner.y_buffer_m,
+                                                      self.ego_s0_m, [0.0]), 0)
+            if now["active"] > 0 and COLLISION.value(now, 0.0, self.ego_y0_m, 0.0, self.planner.ts_s) < 1.0:
                 raise InputError(self.source, f"obstacle[{i}]",
                                  f"obstacle '{o.name}' overlaps the ego's start (inside its collision ellipse)")
         if self.road.kappa_max_abs * max(abs(self.y_left_edge_m), abs(self.y_right_edge_m)) >= 0.95:
@@ -104,8 +110,13 @@ def scenario_path(name: str) -> Path:
 
 
 def load_scenario(spec: str | Path) -> Scenario:
-    """A built-in scenario by name (``paper``, ``curve``) or a TOML scenario file."""
+    """A built-in scenario by name (``paper``, ``curve``), a TOML scenario file, or a CommonRoad
+    XML scenario (``.xml``: :func:`ltplan.commonroad.load_commonroad`, needs ``ltplan[commonroad]``)."""
     text = str(spec)
+    if text.lower().endswith(".xml"):
+        from .commonroad import load_commonroad
+
+        return load_commonroad(text)
     if text in BUILT_IN:
         path = scenario_path(text)
     else:

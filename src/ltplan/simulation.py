@@ -11,7 +11,12 @@ Safety checks made every step (the outcome of a run is :attr:`SimLog.outcome`):
   counts planner steps from 0, i.e. the row of the CSV whose propagation failed);
 - the speed is clipped at 0 (the plant must not reverse under emergency braking);
 - a run whose planner is on its emergency plan (no collision-free plan) stops once the speed is
-  below the planner's minimum (0.5 m/s): outcome ``"stopped: no collision-free plan"``.
+  below the planner's minimum (0.5 m/s): outcome ``"stopped: no collision-free plan"``;
+- a scenario with a goal region (:attr:`Scenario.goal`, e.g. a CommonRoad planning problem) stops
+  at the first logged state inside it: outcome ``"goal reached"``.
+
+An obstacle that is absent at a step (a predicted trajectory that has not begun or has ended)
+logs NaN position and ellipse values and an infinite clearance.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ OUTCOME_COLLISION = "collision"
 OUTCOME_STOPPED = "stopped: no collision-free plan"
 OUTCOME_INTERRUPTED = "interrupted"
 OUTCOME_NUMERICAL = "numerical failure at step {k}"
+OUTCOME_GOAL = "goal reached"
 
 
 class Plant(Protocol):
@@ -106,15 +112,15 @@ class SimLog:
     obstacle_names: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
     interrupted: bool = False
-    #: Why the run ended before its duration ("" if it did not): OUTCOME_STOPPED or a
-    #: formatted OUTCOME_NUMERICAL.
+    #: Why the run ended before its duration ("" if it did not): OUTCOME_STOPPED, OUTCOME_GOAL
+    #: or a formatted OUTCOME_NUMERICAL.
     stop_reason: str = ""
 
     @property
     def outcome(self) -> str:
-        """``completed``, ``collision``, ``stopped: no collision-free plan``, ``interrupted`` or
-        ``numerical failure at step k``; a collision anywhere in the run takes precedence, then
-        a numerical failure or a stop, then an interruption. A run whose duration ends while it
+        """``completed``, ``collision``, ``stopped: no collision-free plan``, ``goal reached``,
+        ``interrupted`` or ``numerical failure at step k``; a collision anywhere in the run takes
+        precedence, then a numerical failure, a stop or the goal, then an interruption. A run whose duration ends while it
         is on the emergency plan counts as stopped: it had no collision-free plan."""
         if self.collided:
             return OUTCOME_COLLISION
@@ -206,6 +212,8 @@ def simulate(scenario: Scenario, planner: Planner | None = None, plant: Plant | 
                     log.stop_reason = OUTCOME_NUMERICAL.format(k=k)
                 elif result.fallback == FALLBACK_EMERGENCY and x_next[iv] < V_MIN_NLP_MPS:
                     log.stop_reason = OUTCOME_STOPPED
+                elif scenario.goal is not None and scenario.goal.reached(row):
+                    log.stop_reason = OUTCOME_GOAL
                 log.rows.append(row)
                 log.plans.append(result.plan.states.copy())
                 if on_row:
@@ -285,10 +293,14 @@ def _row(planner: Planner, road, t, x, u, result, obstacles: list[Obstacle]) -> 
     ego_box = footprint(s, y_e, vehicle.length_m, vehicle.width_m, road, psi_e)
     obs_p = planner.obstacle_parameters(obstacles, s)
     for j, o in enumerate(obstacles):
+        if not o.present:  # its prediction has not begun or has ended
+            row.update({f"obs{j}_x": math.nan, f"obs{j}_y": math.nan, f"obs{j}_s": math.nan, f"obs{j}_y_e": math.nan,
+                        f"ellipse_{j}": math.nan, f"clearance_{j}": math.inf})
+            continue
         ox, oy = road.to_cartesian(o.s0_m, o.y0_m)
-        ellipse = COLLISION.value(obs_p[j], 0.0, y_e, 0.0, 0.0, planner.config.ts_s)  # now, steady semi-axes
+        now = COLLISION.node(obs_p[j], 0)
+        ellipse = COLLISION.value(now, 0.0, y_e, 0.0, planner.config.ts_s)  # now, steady semi-axes
+        box = footprint(o.s0_m, o.y0_m, o.length_m, o.width_m, road, o.heading_offset_rad)
         row.update({f"obs{j}_x": float(ox), f"obs{j}_y": float(oy), f"obs{j}_s": o.s0_m, f"obs{j}_y_e": o.y0_m,
-                    f"ellipse_{j}": float(ellipse),
-                    f"clearance_{j}": rectangle_clearance(ego_box, footprint(o.s0_m, o.y0_m, o.length_m,
-                                                                              o.width_m, road))})
+                    f"ellipse_{j}": float(ellipse), f"clearance_{j}": rectangle_clearance(ego_box, box)})
     return row
