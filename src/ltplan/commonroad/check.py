@@ -1,0 +1,75 @@
+"""The CommonRoad drivability checker's verdicts on a driven trajectory, beside ltplan's own.
+
+The ego is the vehicle's rectangle (length x width, centred on the logged position, along the
+logged heading) at every CommonRoad time step of the run (:func:`.writer.solution_trajectory`).
+
+- ``collision``: the ego against every obstacle of the scenario as read (static obstacles and
+  the dynamic obstacles' trajectory predictions, also those the importer filtered out), with
+  commonroad-drivability-checker's collision checker (``pycrcc``) at each time step;
+- ``off_road``: the ego against the road boundary of the whole lanelet network
+  (``create_road_boundary_obstacle``, oriented rectangles along the network's outer contour):
+  a touch means the footprint leaves the drivable area;
+- ``goal_reached``: commonroad-io's ``PlanningProblem.goal_reached`` on the trajectory.
+
+ltplan's own checks of the same run: ``collision`` = any logged clearance <= 0 (exact rectangle
+distance at the planner's steps, :mod:`ltplan.obstacles`), ``off_road`` = a footprint corner
+outside the scenario's road edges, ``goal_reached`` = the run's outcome. ``agree`` says whether
+the collision verdicts match.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..obstacles import footprint
+from .writer import solution_trajectory
+
+
+def _ego_boxes(cols: dict, length: float, width: float):
+    import commonroad_dc.pycrcc as pycrcc
+
+    return [pycrcc.RectOBB(0.5 * length, 0.5 * width, float(h), float(x), float(y))
+            for x, y, h in zip(cols["x"], cols["y"], cols["heading"])]
+
+
+def checker_verdicts(log, scenario) -> dict:
+    """The drivability checker's verdicts and ltplan's own on the run ``log`` of ``scenario``
+    (an imported CommonRoad scenario: ``scenario.goal`` is its :class:`.reader.CommonRoadProblem`)."""
+    from commonroad.scenario.state import CustomState
+    from commonroad.scenario.trajectory import Trajectory
+    from commonroad_dc.boundary.boundary import create_road_boundary_obstacle
+    from commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch import create_collision_checker
+
+    problem = scenario.goal
+    veh = scenario.vehicle
+    _, cols = solution_trajectory(log, problem)
+    steps = [problem.time_step(t) for t in cols["t"]]
+    boxes = _ego_boxes(cols, veh.length_m, veh.width_m)
+    cc = create_collision_checker(problem.cr_scenario)
+    hits = [k for k, (step, box) in enumerate(zip(steps, boxes)) if cc.time_slice(step).collide(box)]
+    _, boundary = create_road_boundary_obstacle(problem.cr_scenario, method="obb_rectangles")
+    off = [k for k, box in enumerate(boxes) if boundary.collide(box)]
+    states = [CustomState(position=np.array([x, y]), orientation=float(h), velocity=float(v), time_step=step)
+              for x, y, h, v, step in zip(cols["x"], cols["y"], cols["heading"], cols["speed"], steps)]
+    reached, _ = problem.planning_problem.goal_reached(Trajectory(steps[0], states))
+    own = own_verdicts(log, scenario)
+    cr = {"collision": bool(hits), "first_collision_time_s": float(cols["t"][hits[0]]) if hits else None,
+          "off_road": bool(off), "first_off_road_time_s": float(cols["t"][off[0]]) if off else None,
+          "goal_reached": bool(reached), "time_steps_checked": len(steps)}
+    return {"drivability_checker": cr, "ltplan": own, "agree": cr["collision"] == own["collision"]}
+
+
+def own_verdicts(log, scenario) -> dict:
+    """ltplan's own collision, road-edge and goal verdicts of a run."""
+    from ..simulation import OUTCOME_GOAL
+
+    road, veh = scenario.road, scenario.vehicle
+    off = False
+    for r in log.rows:
+        corners = footprint(r["s"], r["y_e"], veh.length_m, veh.width_m, road, r["psi_e"])
+        _, y = road.to_frenet(corners[:, 0], corners[:, 1])
+        y = np.asarray(y)
+        if np.any(y < scenario.y_right_edge_m - 1e-6) or np.any(y > scenario.y_left_edge_m + 1e-6):
+            off = True
+            break
+    return {"collision": bool(log.collided), "off_road": off, "goal_reached": log.outcome == OUTCOME_GOAL}
