@@ -13,8 +13,8 @@ logged heading) at every CommonRoad time step of the run (:func:`.writer.solutio
 
 ltplan's own checks of the same run: ``collision`` = any logged clearance <= 0 (exact rectangle
 distance at the planner's steps, :mod:`ltplan.obstacles`), ``off_road`` = a footprint corner
-outside the scenario's road edges, ``goal_reached`` = the run's outcome. ``agree`` says whether
-the collision verdicts match.
+outside the scenario's road edges, ``goal_reached`` = a logged state in the goal region
+(:meth:`.reader.CommonRoadProblem.reached`). ``agree`` says whether the collision verdicts match.
 """
 
 from __future__ import annotations
@@ -61,8 +61,6 @@ def checker_verdicts(log, scenario) -> dict:
 
 def own_verdicts(log, scenario) -> dict:
     """ltplan's own collision, road-edge and goal verdicts of a run."""
-    from ..simulation import OUTCOME_GOAL
-
     road, veh = scenario.road, scenario.vehicle
     off = False
     for r in log.rows:
@@ -72,4 +70,6 @@ def own_verdicts(log, scenario) -> dict:
         if np.any(y < scenario.y_right_edge_m - 1e-6) or np.any(y > scenario.y_left_edge_m + 1e-6):
             off = True
             break
-    return {"collision": bool(log.collided), "off_road": off, "goal_reached": log.outcome == OUTCOME_GOAL}
+    goal = scenario.goal
+    reached = goal is not None and any(goal.reached(r) for r in log.rows)
+    return {"collision": bool(log.collided), "off_road": off, "goal_reached": bool(reached)}
