@@ -11,7 +11,8 @@ What is read, and how:
   ``n sigma^2`` with ``sigma`` = :data:`SMOOTHING_SIGMA_M`) so that a centre line digitised
   from recorded data does not give a noisy curvature; its largest distance from the lanelets'
   centre lines is held below :data:`MAX_DEVIATION_M` (the smoothing is halved until it is) and
-  stated in :attr:`CommonRoadProblem.notes`, beside the curvature of both.
+  stated in :attr:`CommonRoadProblem.notes`, beside the curvature of both (a reference that
+  bends more than the centre lines, by :data:`KAPPA_CHECK_FACTOR`, is warned about).
 - **Lane bounds**: every lanelet reachable sideways from the route (same- and opposite-direction
   neighbours, as in the paper's own overtaking scenario) is projected on the reference path; in
   bins of :data:`SAMPLE_SPACING_M` the leftmost and rightmost boundary are taken, and the road
@@ -76,6 +77,10 @@ MAX_DEVIATION_M = 0.10
 LEAD_BACK_M = 60.0
 #: Reference path beyond the goal (or the end of the run at the initial speed) [m].
 LEAD_OUT_M = 100.0
+#: Curvature check: the reference's largest |kappa| may exceed the centre lines' (three-point
+#: circles ~6 m apart, an upper estimate on noisy data) by this factor plus this slack [1/m].
+KAPPA_CHECK_FACTOR = 1.5
+KAPPA_CHECK_SLACK_1PM = 1e-3
 #: Straight extension of the centre line at both ends before the spline fit [m].
 END_EXTENSION_M = 20.0
 #: Obstacle filter margin, laterally beyond the road edges and along the path [m].
@@ -184,6 +189,9 @@ def read_scenario(path, vehicle_id: int | None = None, planning_problem_id: int 
             raise _err(src, f"lanelet {hit[0]}", "the route crosses an intersection, which ltplan cannot represent")
     centre = _route_centre(net, route)
     road, deviation = _reference(centre, src)
+    if road.kappa_max_abs > KAPPA_CHECK_FACTOR * deviation["kappa_centre"] + KAPPA_CHECK_SLACK_1PM:
+        _warn(warnings, src, f"the reference path bends more than the lanelets' centre lines (|kappa| up to "
+                             f"{road.kappa_max_abs:.4f} 1/m against {deviation['kappa_centre']:.4f} 1/m)")
     s_init, y_init = (float(v) for v in road.to_frenet(pos[0], pos[1]))
 
     # -- lane bounds -----------------------------------------------------------------------------
