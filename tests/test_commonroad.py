@@ -233,3 +233,28 @@ def test_export_rejects_bad_arguments(tmp_path):
         command.run(parser.parse_args(["nosuch", str(tmp_path / "x.xml")]))
     path = export_scenario(ltplan.load_scenario("paper"), tmp_path / "same.xml", left_direction="same")
     assert load_commonroad(path).goal.notes["side_lanelets"] == [2]
+
+
+def test_vehicle_ids_map_to_presets_and_a_later_initial_time_step_keeps_the_time_base(tmp_path):
+    assert load_commonroad(LANE_CHANGE, vehicle_id=3).vehicle_spec == "van"
+    assert load_commonroad(LANE_CHANGE, vehicle_id=1).vehicle_spec == "sedan"
+    with pytest.raises(InputError, match="vehicle id"):
+        load_commonroad(LANE_CHANGE, vehicle_id=4)
+    mk = _maker()
+    cr, pps = mk.build(obstacles=({"kind": "dynamic", "lane": 0, "s": 40.0, "v": 20.0, "steps": 200},),
+                       goal={"lane": 1, "s": 300.0, "half_length": 10.0, "time": (10, 200)})
+    pp = pps.planning_problem_dict[1]
+    pp.initial_state.time_step = 10
+    path = mk.write(cr, pps, tmp_path / "late.xml")
+    sc = load_commonroad(path)
+    car = sc.obstacles[0]
+    # run time 0 is time step 10: the car has driven 10 steps of its prediction (20 m)
+    assert car.s0_m - sc.ego_s0_m == pytest.approx(20.0 + 20.0, abs=0.3)
+    assert sc.duration_s == pytest.approx((200 - 10 + 1) * 0.1)
+    log = simulate(dataclasses.replace(sc, duration_s=2.0))
+    out = write_outputs(log, sc, tmp_path, "late", render=False)
+    from commonroad.common.solution import CommonRoadSolutionReader
+
+    traj = CommonRoadSolutionReader.open(out["files"]["solution"]).planning_problem_solutions[0].trajectory
+    assert traj.initial_time_step == 10 and traj.state_list[-1].time_step == 10 + log.n_steps - 1
+    assert not out["drivability_checker"]["collision"] and out["agree"]
