@@ -76,3 +76,23 @@ def test_nlp_rows_follow_the_prediction_and_switch_off_after_it(suv):
                         0.0)
     np.testing.assert_allclose(g[idx], expected, rtol=1e-10, atol=1e-10)
     assert np.count_nonzero(g[idx]) == 5  # nodes 1..5 inside the prediction, 6..10 switched off
+
+
+def test_simulation_drives_around_a_predicted_car_and_logs_it_absent_after_its_prediction(suv):
+    """A car stopped in the ego lane whose prediction ends after 2.5 s: the planner swerves while
+    it is there; afterwards the log shows it absent (NaN position, infinite clearance)."""
+    import dataclasses
+
+    from ltplan.scenario import load_scenario
+    from ltplan.simulation import OUTCOME_COMPLETED, simulate
+
+    sc = load_scenario("paper").with_planner(model="kinematic", horizon=15)
+    t = np.linspace(0.0, 2.5, 26)
+    car = TrajectoryObstacle("stopped car", 4.8, 1.9, t, np.full_like(t, 45.0), np.zeros_like(t))
+    sc = dataclasses.replace(sc, obstacles=(car,), duration_s=4.0, planner=dataclasses.replace(sc.planner, max_obstacles=1))
+    log = simulate(sc)
+    assert log.outcome == OUTCOME_COMPLETED and not log.collided
+    tt, clear = log.column("t"), log.column("clearance_0")
+    assert np.all(np.isfinite(clear[tt <= 2.5])) and np.all(np.isinf(clear[tt > 2.5 + 1e-9]))
+    assert np.all(np.isnan(log.column("obs0_x")[tt > 2.5 + 1e-9]))
+    assert np.abs(log.column("y_e")[tt <= 2.5]).max() > 1.0  # it moved out of the car's way

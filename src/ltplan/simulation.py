@@ -16,7 +16,7 @@ Safety checks made every step (the outcome of a run is :attr:`SimLog.outcome`):
   at the first logged state inside it: outcome ``"goal reached"``.
 
 An obstacle that is absent at a step (a predicted trajectory that has not begun or has ended)
-logs NaN position and ellipse values and an infinite clearance.
+logs a NaN position and an infinite ellipse value and clearance.
 """
 
 from __future__ import annotations
@@ -295,7 +295,7 @@ def _row(planner: Planner, road, t, x, u, result, obstacles: list[Obstacle]) -> 
     for j, o in enumerate(obstacles):
         if not o.present:  # its prediction has not begun or has ended
             row.update({f"obs{j}_x": math.nan, f"obs{j}_y": math.nan, f"obs{j}_s": math.nan, f"obs{j}_y_e": math.nan,
-                        f"ellipse_{j}": math.nan, f"clearance_{j}": math.inf})
+                        f"ellipse_{j}": math.inf, f"clearance_{j}": math.inf})
             continue
         ox, oy = road.to_cartesian(o.s0_m, o.y0_m)
         now = COLLISION.node(obs_p[j], 0)

@@ -519,10 +519,9 @@ def _obstacles(cr, road, right, left, t0, dt, t_last, src, warnings) -> list:
             _warn(warnings, src, f"{label} has a {type(pred).__name__}, which ltplan cannot represent; left out")
             continue
         states = [ob.initial_state] + (list(pred.trajectory.state_list) if pred is not None else [])
-        states = [st for st in states if st.time_step <= t_last + 50]
         steps = np.array([int(st.time_step) for st in states])
-        if steps.size == 0 or steps.max() < t0:
-            _warn(warnings, src, f"{label} is gone before the initial time step; left out")
+        if steps.size == 0 or steps.max() < t0 or steps.min() > t_last:
+            _warn(warnings, src, f"{label} exists only outside the run's time steps {t0}-{t_last}; left out")
             continue
         xy = np.array([np.asarray(st.position, float)[:2] for st in states])
         heading = np.unwrap(np.array([float(getattr(st, "orientation", 0.0) or 0.0) for st in states]))
