@@ -49,7 +49,8 @@ def checker_verdicts(log, scenario) -> dict:
     hits = [k for k, (step, box) in enumerate(zip(steps, boxes)) if cc.time_slice(step).collide(box)]
     _, boundary = create_road_boundary_obstacle(problem.cr_scenario, method="obb_rectangles")
     off = [k for k, box in enumerate(boxes) if boundary.collide(box)]
-    states = [CustomState(position=np.array([x, y]), orientation=float(h), velocity=float(v), time_step=step)
+    states = [CustomState(position=np.array([x, y]), orientation=float(np.arctan2(np.sin(h), np.cos(h))),
+                          velocity=float(v), time_step=step)
               for x, y, h, v, step in zip(cols["x"], cols["y"], cols["heading"], cols["speed"], steps)]
     reached, _ = problem.planning_problem.goal_reached(Trajectory(steps[0], states))
     own = own_verdicts(log, scenario)

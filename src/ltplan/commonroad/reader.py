@@ -118,7 +118,8 @@ class CommonRoadProblem:
         """A log row (``t``, ``x``, ``y``, ``heading``, ``speed``) as a CommonRoad state."""
         from commonroad.scenario.state import CustomState
 
-        return CustomState(position=np.array([row["x"], row["y"]]), orientation=float(row["heading"]),
+        heading = math.atan2(math.sin(row["heading"]), math.cos(row["heading"]))  # CommonRoad's (-pi, pi]
+        return CustomState(position=np.array([row["x"], row["y"]]), orientation=heading,
                            velocity=float(row["speed"]), time_step=self.time_step(row["t"]))
 
     def reached(self, row: dict) -> bool:
