@@ -82,7 +82,7 @@ def test_goal_in_the_adjacent_lane_sets_the_reference_lane():
 
 def test_unrepresentable_elements_are_named(tmp_path, caplog):
     mk = _maker()
-    # a goal in an opposite-direction lane cannot be reached by a lane change along the route
+    # a set-based prediction: warned about, named, left out
     sc, pps = mk.build(obstacles=({"kind": "dynamic", "lane": 0, "s": 60.0, "v": 20.0, "steps": 50,
                                    "set_based": True},), set_based=True)
     path = mk.write(sc, pps, tmp_path / "set_based.xml")
@@ -91,6 +91,7 @@ def test_unrepresentable_elements_are_named(tmp_path, caplog):
     assert read.obstacles == ()
     assert any("SetBasedPrediction" in r.getMessage() and "dynamic obstacle 200" in r.getMessage()
                for r in caplog.records)
+    # a goal in a lane that is not beside the route (adjacency removed): no lane change reaches it
     sc, pps = mk.build(goal={"lane": 0, "s": 250.0, "half_length": 10.0, "time": (0, 200)})
     far = sc.lanelet_network.find_lanelet_by_id(11)
     far._adj_left, far._adj_left_same_direction = None, None  # right lane no longer beside the route
@@ -103,6 +104,13 @@ def test_unrepresentable_elements_are_named(tmp_path, caplog):
     sc.lanelet_network.find_lanelet_by_id(12)._adj_left_same_direction = None
     path = mk.write(sc, pps, tmp_path / "unreachable_goal.xml")
     with pytest.raises(InputError, match="goal lanelet 1[12].*neither on the route"):
+        load_commonroad(path)
+    from commonroad.scenario.intersection import Intersection, IntersectionIncomingElement
+
+    sc, pps = mk.build()
+    sc.lanelet_network.add_intersection(Intersection(500, [IntersectionIncomingElement(501, {21}, successors_straight={22})]))
+    path = mk.write(sc, pps, tmp_path / "intersection.xml")
+    with pytest.raises(InputError, match="lanelet 21: the route crosses an intersection"):
         load_commonroad(path)
     with pytest.raises(InputError, match="no such file"):
         ltplan.load_scenario(str(tmp_path / "missing.xml"))
