@@ -266,3 +266,20 @@ def test_vehicle_ids_map_to_presets_and_a_later_initial_time_step_keeps_the_time
     traj = CommonRoadSolutionReader.open(out["files"]["solution"]).planning_problem_solutions[0].trajectory
     assert traj.initial_time_step == 10 and traj.state_list[-1].time_step == 10 + log.n_steps - 1
     assert not out["drivability_checker"]["collision"] and out["agree"]
+
+
+def test_goal_in_the_opposite_lane_is_an_error(tmp_path):
+    from commonroad.common.file_reader import CommonRoadFileReader
+    from commonroad.common.util import Interval
+    from commonroad.geometry.shape import Rectangle
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.scenario.state import CustomState
+
+    path = export_scenario(ltplan.load_scenario("paper"), tmp_path / "paper.xml")
+    cr, pps = CommonRoadFileReader(str(path)).open()
+    pp = pps.planning_problem_dict[1]
+    pp.goal = GoalRegion([CustomState(position=Rectangle(20.0, 3.0, center=np.array([300.0, 3.5])),
+                                      time_step=Interval(0, 200))])
+    out = _maker().write(cr, pps, tmp_path / "opposite_goal.xml")
+    with pytest.raises(InputError, match="goal lanelet 2.*opposite lane"):
+        load_commonroad(out)
