@@ -43,6 +43,7 @@ _PUBLIC = {
     "EightDofPlant": "ltplan.closedloop",
     "available_solvers": "ltplan.solvers",
     "Obstacle": "ltplan.obstacles",
+    "TrajectoryObstacle": "ltplan.obstacles",
     "StraightRoad": "ltplan.road",
     "SegmentRoad": "ltplan.road",
     "SplineRoad": "ltplan.road",

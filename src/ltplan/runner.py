@@ -87,6 +87,10 @@ def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
         log = simulate(scenario, planner, plant, progress=progress, on_row=appender.append)
     write_run_plans(log, planner.model.state_names, scenario, vehicle, csv_path)
     summary = summarise(log, scenario, vehicle)
+    if getattr(scenario.goal, "cr_scenario", None) is not None and log.n_steps and not log.interrupted:
+        from .commonroad import write_outputs  # CommonRoad's solution, frame and checker verdicts
+
+        summary["commonroad"] = write_outputs(log, scenario, out_dir, label, render=plots)
     (out_dir / f"{label}_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     figures: list[Path] = []
     if plots and log.n_steps and not log.interrupted:

@@ -10,6 +10,7 @@ Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
     ltplan paper [options]                the paper's experiments 1-4 and the closed loop (5), with a report
     ltplan cache [--clear]                the cache of compiled planner solvers
     ltplan view RUN... [--out FILE.html]  animate and compare runs in a self-contained HTML page
+    ltplan export-commonroad SCENARIO OUT.xml  an ltplan scenario as a CommonRoad scenario
 
 Conventions every subcommand follows:
 
@@ -20,7 +21,8 @@ Conventions every subcommand follows:
 - Results go to stdout; outputs go under ``--out``; CSV files carry units in their headers
   (:mod:`ltplan.csvlog`).
 
-Adding a subcommand ``NAME``: write the module ``ltplan/cli/NAME.py`` with
+Adding a subcommand ``NAME``: write the module ``ltplan/cli/NAME.py`` (hyphens in NAME become
+underscores) with
 ``add_parser(subparsers)``, which creates the parser with :func:`ltplan.cli.common.make_subparser`
 (and the shared option helpers of :mod:`ltplan.cli.common`) and sets
 ``handler=<function(args) -> int>``; then add ``"NAME"`` to :data:`SUBCOMMANDS`. Nothing else
@@ -51,6 +53,7 @@ SUBCOMMANDS = [
     "run",
     "paper",
     "view",
+    "export-commonroad",
     "cache",
 ]
 
@@ -65,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.set_defaults(handler=None)
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=Parser)
     for name in SUBCOMMANDS:
-        importlib.import_module(f"{__name__}.{name}").add_parser(subparsers)
+        importlib.import_module(f"{__name__}.{name.replace('-', '_')}").add_parser(subparsers)
     return parser
 
 

@@ -146,4 +146,11 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"{'YES' if m['collision'] else 'no'}")
     counts = sm["fallback_counts"]
     print(f"  outcome: {sm['outcome']}; fallbacks: {counts['shifted']} shifted plan, {counts['emergency']} emergency plan")
-    return EXIT_FAILURE if sm["outcome"] != "completed" or not sm["within_road"] else EXIT_OK
+    cr = sm.get("commonroad")
+    if cr:
+        d = cr["drivability_checker"]
+        print(f"  CommonRoad drivability checker: collision {'YES' if d['collision'] else 'no'}, off road "
+              f"{'YES' if d['off_road'] else 'no'}, goal reached {'yes' if d['goal_reached'] else 'NO'}; "
+              f"agrees with ltplan's collision check: {'yes' if cr['agree'] else 'NO'}")
+    ok = sm["outcome"] in ("completed", "goal reached") and sm["within_road"]
+    return EXIT_OK if ok else EXIT_FAILURE
