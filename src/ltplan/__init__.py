@@ -32,7 +32,7 @@ __version__ = "0.1.0"
 _PUBLIC = {
     "load_vehicle": "ltplan.vehicle",
     "VehicleParams": "ltplan.vehicle",
-    "load_scenario": "ltplan.scenario",
+    "load_scenario": "ltplan.loading",
     "Scenario": "ltplan.scenario",
     "PlannerConfig": "ltplan.config",
     "Weights": "ltplan.config",

@@ -110,13 +110,9 @@ def scenario_path(name: str) -> Path:
 
 
 def load_scenario(spec: str | Path) -> Scenario:
-    """A built-in scenario by name (``paper``, ``curve``), a TOML scenario file, or a CommonRoad
-    XML scenario (``.xml``: :func:`ltplan.commonroad.load_commonroad`, needs ``ltplan[commonroad]``)."""
+    """A built-in scenario by name (``paper``, ``curve``) or a TOML scenario file (for every
+    format, CommonRoad XML included, use :func:`ltplan.loading.load_scenario`)."""
     text = str(spec)
-    if text.lower().endswith(".xml"):
-        from .commonroad import load_commonroad
-
-        return load_commonroad(text)
     if text in BUILT_IN:
         path = scenario_path(text)
     else:

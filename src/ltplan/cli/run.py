@@ -68,7 +68,7 @@ def scenario_from_args(args: argparse.Namespace):
     import dataclasses
 
     from ..models import planner_name
-    from ..scenario import load_scenario
+    from ..loading import load_scenario
 
     scenario = load_scenario(args.scenario)
     changes: dict[str, Any] = {}

@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..scenario import load_scenario
+    from ..loading import load_scenario
     from . import export_scenario
 
     if not str(args.out).lower().endswith(".xml"):
