@@ -93,7 +93,7 @@ from ltplan.config import SolverOptions  # noqa: E402
 from ltplan.models import planner_name  # noqa: E402
 from ltplan.solvers.opti import OptiBackend  # noqa: E402
 from ltplan.solvers.rti import RtiBackend  # noqa: E402
-from ltplan.experiments.paper import PAPER_TABLE1  # noqa: E402
+from ltplan.experiments.design import PAPER_TABLE1  # noqa: E402
 from ltplan.planner import Planner  # noqa: E402
 from ltplan.scenario import Scenario, load_scenario  # noqa: E402
 from ltplan.simulation import simulate  # noqa: E402
