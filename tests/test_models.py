@@ -337,3 +337,17 @@ def test_sine_steer_planner_matches_eight_dof(suv):
     assert res.nrmse["yaw_rate"] < 0.05
     assert 0.2 <= res.peak_lat_acc_g <= 0.3
     assert res.eight_dof["speed"] == pytest.approx(np.full_like(res.t, SPEED), abs=0.05)
+
+
+def test_eight_dof_names_u_r_apart_from_its_lateral_acceleration(suv):
+    """The 8-DOF output ``v_r`` is u r; ``lat_acc`` is what the tyres produce (sum F_y / m): they
+    differ in a transient, so no output may call u r a lateral acceleration."""
+    from ltplan.models import build_model
+
+    model = build_model("eight_dof", suv)
+    assert "a_y" not in model.output_names and {"v_r", "lat_acc"} <= set(model.output_names)
+    x = np.array(initial_state(suv, 20.0))
+    x[model.ix("r")] = 0.3  # yawing at 0.3 rad/s with no side slip yet: the tyres lag behind
+    out = model.output_values(x, np.array([0.0, 0.0, 0.0, 0.0, 0.0]), 0.0)
+    assert out["v_r"] == pytest.approx(20.0 * 0.3)
+    assert abs(out["lat_acc"]) < 0.5 * out["v_r"]

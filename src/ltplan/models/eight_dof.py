@@ -43,7 +43,7 @@ WHEELS = ("fl", "fr", "rl", "rr")
 UNITS = {"u": "m/s", "v": "m/s", "r": "rad/s", "phi": "rad", "phidot": "rad/s",
          **{f"omega_{w}": "rad/s" for w in WHEELS}, "psi_e": "rad", "y_e": "m", "s": "m",
          "a_x_lt": "m/s^2", "a_y_lt": "m/s^2", "delta": "rad", **{f"T_{w}": "N m" for w in WHEELS},
-         "speed": "m/s", "yaw_rate": "rad/s", "a_x": "m/s^2", "a_y": "m/s^2", "lat_acc": "m/s^2",
+         "speed": "m/s", "yaw_rate": "rad/s", "a_x": "m/s^2", "v_r": "m/s^2", "lat_acc": "m/s^2",
          "roll": "rad", "Fz": "N", "alpha": "rad", "kappa_slip": "-", "fx": "N", "fy": "N",
          "beta": "rad", "lift": "-"}
 
@@ -131,7 +131,7 @@ def build(vehicle: VehicleParams, sym=ca.SX) -> VehicleModel:
             "speed": ca.sqrt(x[0] ** 2 + x[1] ** 2),
             "yaw_rate": x[2],
             "a_x": sum(fx_b) / m,
-            "a_y": x[0] * x[2],
+            "v_r": x[0] * x[2],  # u r; the lateral acceleration is lat_acc (sum of the tyres' F_y / m)
             "lat_acc": sum(fy_b) / m,
             "beta": ca.atan2(x[1], x[0]),
             "roll": x[3],
