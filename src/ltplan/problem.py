@@ -36,7 +36,7 @@ from .config import PlannerConfig
 from .errors import InputError
 from .models import VehicleModel, planner_traits
 from .models.base import rk4
-from .models.parameters import N_VEHICLE_PARAMETERS, VehicleSymbols, vehicle_vector
+from .models.parameters import N_VEHICLE_PARAMETERS, VehicleNumbers, VehicleSymbols, vehicle_vector
 
 #: Lowest speed the planner NLP represents [m/s] (a variable bound: the models need forward motion).
 V_MIN_NLP_MPS = 0.5
@@ -114,7 +114,7 @@ class PlannerProblem:
     # ------------------------------------------------------------------------------------
     # the NLP
     # ------------------------------------------------------------------------------------
-    def stage_function(self, sym=ca.SX) -> tuple[ca.Function, list[float], list[float]]:
+    def stage_function(self, sym=ca.SX, vehicle_numbers=None) -> tuple[ca.Function, list[float], list[float]]:
         """The constraints and cost of one stage as a function, written once for all k.
 
         ``sym`` is the symbol type of the stage's own expressions (``ca.SX`` for ltplan's
@@ -127,13 +127,16 @@ class PlannerProblem:
         constraint block and residual: the stage cost is ``sum(res^2)`` (every term of eqs. 8-9
         is a weighted square, which also gives the Gauss-Newton Hessian of the real-time
         iteration). Also returns the block's lower and upper bounds.
+
+        ``vehicle_numbers`` (MX only): a numeric vehicle vector whose numbers become constants of
+        the graph (its ``veh`` input is then unused), as the paper-style formulation has them.
         """
-        if sym is ca.SX:
+        if sym is ca.SX and vehicle_numbers is None:
             return self.stage, *self._bounds
-        fn, lb, ub, _ = self._stage_function(sym)
+        fn, lb, ub, _ = self._stage_function(sym, vehicle_numbers)
         return fn, lb, ub
 
-    def _stage_function(self, sym):
+    def _stage_function(self, sym, vehicle_numbers=None):
         cfg, traits, col = self.config, self.traits, self.collision
         nx, nu, ts = self.nx, self.nu, cfg.ts_s
         dx, du = ca.DM(self.x_scale), ca.DM(self.u_scale)
@@ -144,17 +147,18 @@ class PlannerProblem:
         ref = sym.sym("ref", 2)  # y_ref [m], v_ref [m/s]
         obs = sym.sym("obs", col.n_node_fields * self.n_obstacle_slots)
         if sym is ca.MX:  # the model itself as MX expressions, inlined (no SX function calls)
-            veh = VehicleSymbols(ca.MX)
-            mx_model = traits.build(veh, cfg, sym=ca.MX)
-            dyn_fn, out_fn = _inlined(mx_model.dynamics, single=True), _inlined(mx_model.outputs, single=False)
+            veh = VehicleSymbols(ca.MX) if vehicle_numbers is None else VehicleNumbers(vehicle_numbers)
+            model = traits.build(veh, cfg, sym=ca.MX)
+            dyn_fn, out_fn = _inlined(model.dynamics, single=True), _inlined(model.outputs, single=False)
         else:
-            veh = VehicleSymbols(ca.SX)
-            dyn_fn, out_fn = self.model.dynamics, self.model.outputs
-        p_veh = veh.vector
+            veh, model = VehicleSymbols(ca.SX), self.model
+            dyn_fn, out_fn = model.dynamics, model.outputs
+        p_veh = veh.vector if model.parametric else sym.sym("veh", N_VEHICLE_PARAMETERS)
+        veh_args = (p_veh,) if model.parametric else ()
         xk, uk, xn = dx * xk_bar, du * uk_bar, dx * xn_bar
 
         def dynamics(x, u, kappa):
-            return dyn_fn(x, u, kappa, p_veh)
+            return dyn_fn(x, u, kappa, *veh_args)
 
         g, lb, ub, state_only = [], [], [], []
 
@@ -175,7 +179,7 @@ class PlannerProblem:
         res = [ca.sqrt(wr) * du_k, ca.sqrt(ws) * uk]  # the cost is the sum of squares of res
         for expr, lo, hi in traits.steer_rate_rows(xk[ix["v"]], du_k, veh, ts):
             add(expr, lo, hi)
-        outs = dict(zip(self.model.output_names, out_fn(xk, uk, kap_k, p_veh)))
+        outs = dict(zip(self.model.output_names, out_fn(xk, uk, kap_k, *veh_args)))
         # traction: the model's (friction circle, or the per-axle ellipse 8h/F10 with J_alpha)
         rows, residuals = traits.traction(outs, veh, cfg.weights)
         for expr, lo, hi in rows:

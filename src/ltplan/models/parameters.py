@@ -65,6 +65,25 @@ class VehicleSymbols:
         self.name = name
 
 
+class VehicleNumbers:
+    """The same attributes as :class:`VehicleSymbols`, as plain floats read from a numeric
+    vehicle vector: a model built from it has the vehicle's numbers as constants (no ``veh``
+    input), as a formulation written by hand with the numbers in it would."""
+
+    wheelbase_m = VehicleParams.wheelbase_m
+    h_roll_axis_m = VehicleParams.h_roll_axis_m
+    h_prime_m = VehicleParams.h_prime_m
+    static_wheel_loads_N = VehicleParams.static_wheel_loads_N
+
+    def __init__(self, vector, name: str = "veh"):
+        vector = np.asarray(vector, dtype=float).ravel()
+        for i, field in enumerate(VEHICLE_FIELDS):
+            setattr(self, field, float(vector[i]))
+        n = len(VEHICLE_FIELDS)
+        self.planner_tyre = SimplifiedTyre(*(float(vector[n + i]) for i in range(len(TYRE_FIELDS))))
+        self.name = name
+
+
 def vehicle_vector(vehicle: VehicleParams) -> np.ndarray:
     """The numeric parameter vector of ``vehicle`` (order: VEHICLE_FIELDS, TYRE_FIELDS)."""
     tyre = planner_tyre(vehicle)
@@ -78,5 +97,5 @@ def is_symbolic(vehicle) -> bool:
 
 
 def tyre_of(vehicle) -> SimplifiedTyre:
-    """The eq. 7 tyre of a numeric or symbolic vehicle."""
-    return vehicle.planner_tyre if is_symbolic(vehicle) else planner_tyre(vehicle)
+    """The eq. 7 tyre of a vehicle (VehicleParams: fitted; VehicleSymbols / VehicleNumbers: its own)."""
+    return vehicle.planner_tyre if isinstance(vehicle, (VehicleSymbols, VehicleNumbers)) else planner_tyre(vehicle)

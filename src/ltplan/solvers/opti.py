@@ -35,7 +35,9 @@ class OptiBackend:
 
     ``inline``: inline the stage function's graph at every stage (``opti-mx-inline``) instead of
     calling it (``opti-mx-calls``, the default). The Opti problem is built at the first solve,
-    when the pattern of finite variable bounds is known, outside the timed solve.
+    when the pattern of finite variable bounds and the vehicle are known, outside the timed
+    solve: as in the paper's formulation, the vehicle's numbers are constants of its graph (a
+    solve for another vehicle builds it again).
     """
 
     name = "opti"
@@ -45,12 +47,12 @@ class OptiBackend:
         self.compiled = None
         self.inline = inline
         self.graph = "opti-mx-inline" if inline else "opti-mx-calls"
-        self.stage = problem.stage_function(sym=ca.MX)[0]
         self.last_stats: dict = {}
         self._pattern: tuple | None = None
 
-    def _build(self, lbx: np.ndarray, ubx: np.ndarray) -> None:
+    def _build(self, lbx: np.ndarray, ubx: np.ndarray, vehicle_p: np.ndarray) -> None:
         prob = self.problem
+        self.stage = prob.stage_function(sym=ca.MX, vehicle_numbers=vehicle_p)[0]
         N, nx, nu = prob.N, prob.nx, prob.nu
         opti = self.opti = ca.Opti()
         X = self.X = opti.variable(nx, N + 1)
@@ -95,7 +97,7 @@ class OptiBackend:
         adv = opti.advanced
         adv.bake()
         adv.solve_prepare()  # construct the solver now, outside the timed solve
-        self._pattern = (has_lo.tobytes(), has_hi.tobytes())
+        self._pattern = (has_lo.tobytes(), has_hi.tobytes(), np.asarray(vehicle_p, float).tobytes())
 
     def shift_duals(self, lam_x, lam_g):
         return self.problem.shift_duals(lam_x, lam_g)
@@ -106,8 +108,9 @@ class OptiBackend:
     def solve(self, p, guess_states, guess_inputs, bounds, duals=None) -> tuple[Plan, Raw]:
         prob = self.problem
         lbx, ubx = bounds
-        if self._pattern != (np.isfinite(lbx).tobytes(), np.isfinite(ubx).tobytes()):
-            self._build(lbx, ubx)
+        vehicle_p = np.asarray(prob.split_parameters(p)[-1], dtype=float)
+        if self._pattern != (np.isfinite(lbx).tobytes(), np.isfinite(ubx).tobytes(), vehicle_p.tobytes()):
+            self._build(lbx, ubx, vehicle_p)
         opti = self.opti
         N, nx, nu = prob.N, prob.nx, prob.nu
         w0 = np.clip(prob.pack(guess_states, guess_inputs), lbx, ubx)
