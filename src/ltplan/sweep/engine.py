@@ -1,0 +1,96 @@
+"""Running the cases: in this process, on a Dask ``LocalCluster``, or on an existing Dask cluster.
+
+- ``LocalCluster``: ``workers`` worker processes (default: one per core) with one thread each,
+  the scheduler and workers listening on 127.0.0.1 only, no dashboard;
+- ``scheduler = "tcp://HOST:PORT"``: a running ``dask scheduler`` and its workers, used as they
+  are (the workers need ltplan importable; compiled solvers come from their ``$LTPLAN_CACHE``,
+  and are compiled there on first use if it does not hold them);
+- ``serial``: every case in this process, one after the other (the one-process baseline).
+
+Each case is one Dask task (:func:`ltplan.sweep.run_case.run_case`, keyed by its case id); its
+row is handed to ``on_result`` in this process as soon as it finishes, in completion order. A
+task whose worker died more often than the scheduler allows becomes a ``failed`` row. Interrupt
+(Ctrl-C, SIGTERM as KeyboardInterrupt): the pending tasks are cancelled and the cluster closed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from typing import Callable, Iterable
+
+from .run_case import METRIC_COLUMNS, CaseTask, run_case
+
+#: Seconds to wait for a cluster to start, a client to connect, and a cluster to close.
+CONNECT_TIMEOUT_S = 60
+CLOSE_TIMEOUT_S = 20
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def prebuild_solvers(scenarios: Iterable, threads: int = 2) -> int:
+    """Build (and compile, if the disk cache lacks them) each distinct solver of ``scenarios`` in
+    this process, before any case is submitted; the number of distinct solvers."""
+    from ..problem import PlannerProblem
+    from ..solvers import prebuild
+
+    pairs = list(dict.fromkeys((sc.planner, sc.solver) for sc in scenarios))
+    prebuild([(PlannerProblem.for_config(cfg), opts) for cfg, opts in pairs], workers=threads)
+    return len(pairs)
+
+
+def failed_row(task: CaseTask, error: str) -> dict:
+    row = {**task.case.columns(), **{k: math.nan for k in METRIC_COLUMNS}}
+    row.update(outcome="failed", error=error[:300], worker="")
+    return row
+
+
+def run_tasks(tasks: list[CaseTask], on_result: Callable[[dict], None], workers: int | None = None,
+              scheduler: str | None = None, serial: bool = False,
+              on_start: Callable[[str], None] = lambda text: None) -> None:
+    """Run ``tasks``, handing each finished row to ``on_result``."""
+    if not tasks:
+        return
+    if serial:
+        on_start("running in this process")
+        for task in tasks:
+            on_result(run_case(task))
+        return
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        where = f"Dask scheduler {scheduler} ({len(client.scheduler_info()['workers'])} workers)"
+    else:
+        n = workers or default_workers()
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               worker_dashboard_address=None)
+        client = Client(cluster, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        where = f"Dask LocalCluster, {n} worker processes on 127.0.0.1"
+    on_start(where)
+    futures = {}
+    try:
+        for task in tasks:
+            future = client.submit(run_case, task, key=f"ltplan-case-{task.case.case_id}", pure=False)
+            futures[future.key] = (future, task)
+        for future in as_completed([f for f, _ in futures.values()]):
+            task = futures[future.key][1]
+            if future.status == "finished":
+                row = future.result()
+            else:
+                exc = future.exception()
+                row = failed_row(task, f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+            future.release()
+            on_result(row)
+    finally:
+        pending = [f for f, _ in futures.values() if not f.done()]
+        if pending:
+            client.cancel(pending)
+        client.close(timeout=CLOSE_TIMEOUT_S)
+        if cluster is not None:
+            cluster.close(timeout=CLOSE_TIMEOUT_S)
