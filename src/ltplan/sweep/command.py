@@ -77,7 +77,7 @@ def _case_error(spec, case, values, exc: InputError) -> InputError:
     for key, value in values:
         field = f"vehicle.{exc.field}" if key.kind == "vehicle" else exc.field
         canonical = key.text if key.kind != "vehicle" else f"vehicle.{key.table}.{key.name}"
-        if field in (key.text, canonical):
+        if field in (key.text, canonical) or key.text.startswith(f"{field}."):
             where = "set" if (key, value) in spec.fixed else "axes"
             return InputError(spec.source, f"{where}.{key.text}", f"{exc.reason} (case {case.index}: {case.label()})",
                               value)

@@ -78,7 +78,7 @@ def run_tasks(tasks: list[CaseTask], on_result: Callable[[dict], None], workers:
         for task in tasks:
             future = client.submit(run_case, task, key=f"ltplan-case-{task.case.case_id}", pure=False)
             futures[future.key] = (future, task)
-        for future in as_completed([f for f, _ in futures.values()]):
+        for future in as_completed([f for f, _ in futures.values()], loop=client.loop):
             task = futures[future.key][1]
             if future.status == "finished":
                 row = future.result()
