@@ -1,0 +1,178 @@
+"""Running sweeps on Dask: a 2-worker LocalCluster, a separately started `dask scheduler` + `dask
+worker` on 127.0.0.1 with identical results, resume after SIGTERM, failed cases recorded."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pd = pytest.importorskip("pandas")
+pytest.importorskip("pyarrow")
+pytest.importorskip("distributed")
+
+from ltplan.sweep.command import main, prepare  # noqa: E402
+from ltplan.sweep.run_case import run_case  # noqa: E402
+from ltplan.sweep.store import ResultStore, read_results  # noqa: E402
+
+#: Columns that depend on where and how fast a case ran, not on the case.
+TIMING = {"setup_s", "run_s", "process_case", "import_s", "worker", "solve_ms_median", "solve_ms_p95",
+          "solve_ms_max"}
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(
+    [str(Path(__file__).resolve().parents[1] / "src")] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+
+
+def results_of(out: Path):
+    frame = read_results(out / "results.parquet").set_index("case_id").sort_index()
+    csv = read_results(out / "results.csv").set_index("case_id").sort_index()
+    assert list(frame.index) == list(csv.index)
+    assert (frame["outcome"] == csv["outcome"]).all()
+    return frame
+
+
+def same_results(a, b) -> None:
+    """Every column but the timing ones is identical (the runs are deterministic)."""
+    cols = [c for c in a.columns if c not in TIMING]
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "A"
+    assert main(["quick", "--out", str(out), "--workers", "2"]) == 0
+    return out
+
+
+def test_quick_on_a_two_worker_local_cluster(local_run):
+    frame = results_of(local_run)
+    _, tasks, _ = prepare("quick")
+    assert sorted(frame.index) == sorted(t.case.case_id for t in tasks)  # one row per case
+    assert set(frame["outcome"]) <= {"safe", "wheel lift", "collision", "not followed", "stopped"}
+    assert frame["error"].fillna("").eq("").all()
+    assert len(set(frame["worker"])) == 2  # both workers ran cases
+    # the solvers were built before the cases: a first case per worker pays a library load
+    first = frame[frame["process_case"] == 1]
+    assert len(first) == 2 and (first["setup_s"] < 10.0).all(), first["setup_s"]
+    # margins: a lower CG never has less wheel load (same planner, speed)
+    for (planner, speed), g in frame.groupby(["planner", "ego.speed_mps"]):
+        g = g.sort_values("vehicle.cg_height_factor")
+        assert g["min_wheel_load_N"].iloc[0] > g["min_wheel_load_N"].iloc[-1]
+    for name in ("sweep.md", "sweep.html", "map_outcome.png", "map_min_wheel_load_N.png"):
+        assert (local_run / name).stat().st_size > 0
+    assert "## Headline" in (local_run / "sweep.md").read_text()
+
+
+def test_resume_of_a_finished_sweep_runs_nothing(local_run, capsys):
+    before = results_of(local_run)
+    assert main(["quick", "--out", str(local_run), "--workers", "2", "--resume"]) == 0
+    assert "8 of 8 cases done, 0 to run" in capsys.readouterr().out
+    same_results(before, results_of(local_run))
+    assert json.loads((local_run / "timing.json").read_text())[-1]["cases_run"] == 0
+
+
+def test_existing_results_need_resume(local_run, capsys):
+    assert main(["quick", "--out", str(local_run), "--workers", "2"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def _start(args, log: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args], stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            env=ENV, start_new_session=True)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
+def test_same_results_through_a_separate_scheduler_and_worker(local_run, tmp_path):
+    sched_file = tmp_path / "scheduler.json"
+    procs = []
+    try:
+        procs.append(_start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+                             "--no-dashboard", "--scheduler-file", str(sched_file)], tmp_path / "scheduler.log"))
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        procs.append(_start(["distributed.cli.dask_worker", address, "--nworkers", "1", "--nthreads", "1",
+                             "--host", "127.0.0.1", "--no-dashboard"], tmp_path / "worker.log"))
+        from dask.distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+        out = tmp_path / "B"
+        assert main(["quick", "--out", str(out), "--scheduler", address]) == 0
+        same_results(results_of(local_run), results_of(out))
+    finally:
+        for proc in reversed(procs):
+            _stop(proc)
+    assert all(p.poll() is not None for p in procs)
+
+
+def test_resume_after_sigterm_loses_no_case_and_runs_none_twice(tmp_path):
+    out = tmp_path / "R"
+    proc = subprocess.Popen([sys.executable, "-m", "ltplan.sweep", "quick", "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=ENV, start_new_session=True)
+    csv = out / "results.csv"
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and proc.poll() is None:
+            if csv.exists() and len(csv.read_text().splitlines()) >= 1 + 3:  # header + 3 cases
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.stdout.read().decode()
+        proc.send_signal(signal.SIGTERM)
+        status = proc.wait(timeout=60)
+    finally:
+        _stop(proc)
+    assert status == 130, proc.stdout.read().decode()
+    before = read_results(csv).set_index("case_id")
+    assert 3 <= len(before) < 8 and before.index.is_unique
+    assert main(["quick", "--out", str(out), "--workers", "2", "--resume"]) == 0
+    after = results_of(out)
+    assert len(after) == 8 and after.index.is_unique
+    same_results(before.sort_index(), after.loc[sorted(before.index)])  # finished cases kept as they were
+    runs = json.loads((out / "timing.json").read_text())
+    assert runs[-1]["cases_run"] == 8 - len(before)  # only the missing cases ran
+
+
+def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
+    import dataclasses
+
+    _, tasks, _ = prepare("quick")
+    broken = dataclasses.replace(tasks[0], scenario={**tasks[0].scenario, "road": {"kind": "straight"}})
+    row = run_case(broken)
+    assert row["outcome"] == "failed" and "InputError" in row["error"] and row["case_id"] == tasks[0].case.case_id
+    columns = list(row)
+    with ResultStore(tmp_path, columns, "d", [row["case_id"]], "t") as store:
+        store.append(row)
+    assert read_results(tmp_path / "results.parquet")["outcome"].tolist() == ["failed"]
+
+
+def test_a_row_cut_short_by_a_kill_is_dropped_on_resume(tmp_path):
+    columns = ["case_id", "outcome", "min_clearance_m"]
+    with ResultStore(tmp_path, columns, "d", ["a", "b"], "t") as store:
+        store.append({"case_id": "a", "outcome": "safe", "min_clearance_m": 0.5})
+    with (tmp_path / "results.csv").open("a") as f:
+        f.write("b,saf")  # a kill in the middle of a row
+    store = ResultStore(tmp_path, columns, "d", ["a", "b"], "t", resume=True)
+    assert set(store.done) == {"a"}
+    store.append({"case_id": "b", "outcome": "collision", "min_clearance_m": -0.1})
+    store.close()
+    frame = read_results(tmp_path / "results.parquet")
+    assert frame["case_id"].tolist() == ["a", "b"] and frame["min_clearance_m"].tolist() == [0.5, -0.1]
+    with pytest.raises(Exception, match="another sweep"):
+        ResultStore(tmp_path, columns, "other digest", ["a", "b"], "t", resume=True)
