@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     from .run_case import METRIC_COLUMNS
     from .store import ResultStore
 
+    _check_extra()
     if args.workers is not None and args.workers < 1:
         raise InputError("", "--workers", "must be at least 1", args.workers)
     if args.scheduler is not None and "://" not in args.scheduler:
@@ -128,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             n_solvers = prebuild_solvers([sc for _, sc in todo])
             timing["prebuild_s"] = time.perf_counter() - t_build
             print(f"{n_solvers} distinct solvers ready ({timing['prebuild_s']:.1f} s)", flush=True)
-            t0 = time.perf_counter()
+            t0 = progress.t0 = time.perf_counter()
 
             def on_result(row):
                 store.append(row)
@@ -156,6 +157,15 @@ def run(args: argparse.Namespace) -> int:
           + ", ".join(f"{k}: {v}" for k, v in frame["outcome"].value_counts().items())
           + f"; summary {paths['md'].name}, {paths['html'].name}", flush=True)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _check_extra() -> None:
+    """The ``sweep`` extra's packages must be importable (one-line error otherwise)."""
+    import importlib.util
+
+    missing = [name for name in ("dask", "distributed", "pandas", "pyarrow") if importlib.util.find_spec(name) is None]
+    if missing:
+        raise InputError("", "sweep", f"needs the sweep extra: pip install 'ltplan[sweep]' (missing: {', '.join(missing)})")
 
 
 def _with_log_dir(task, log_dir: str):
