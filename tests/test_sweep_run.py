@@ -76,6 +76,17 @@ def test_resume_of_a_finished_sweep_runs_nothing(local_run, capsys):
     assert json.loads((local_run / "timing.json").read_text())[-1]["cases_run"] == 0
 
 
+def test_serial_run_gives_the_same_rows_and_writes_case_logs(local_run, tmp_path):
+    out = tmp_path / "S"
+    assert main(["quick", "--out", str(out), "--serial", "--logs"]) == 0
+    frame = results_of(out)
+    same_results(results_of(local_run), frame)  # a case's result does not depend on where it ran
+    logs = sorted((out / "cases").glob("*.csv"))
+    assert sorted(p.stem for p in logs) == sorted(frame.index)
+    steps = len((out / "cases" / f"{frame.index[0]}.csv").read_text().splitlines()) - 1
+    assert steps == frame["steps"].iloc[0]
+
+
 def test_existing_results_need_resume(local_run, capsys):
     assert main(["quick", "--out", str(local_run), "--workers", "2"]) == 2
     assert "--resume" in capsys.readouterr().err

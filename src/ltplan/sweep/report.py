@@ -134,7 +134,8 @@ def margin_map(spec: SweepSpec, frame, column: str, title: str, worst: str, scal
             if len(xs) * len(ys) <= 64:
                 for (i, j), v in np.ndenumerate(img):
                     if math.isfinite(v):
-                        ax.text(j, i, f"{v:.2g}", ha="center", va="center", fontsize=6, color="w")
+                        light = (v - vmin) / (vmax - vmin) > 0.6  # viridis is light at the top
+                        ax.text(j, i, f"{v:.2g}", ha="center", va="center", fontsize=6, color="k" if light else "w")
             ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], fontsize=7)
             ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys], fontsize=7)
         else:

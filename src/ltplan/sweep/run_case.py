@@ -2,13 +2,13 @@
 
 The case's scenario is built (:mod:`.variants`), planned over its duration with the planner's own
 model as plant or in closed loop on the 8-DOF vehicle (:class:`ltplan.EightDofPlant`), and reduced
-to the columns of :data:`RESULT_COLUMNS`. Any exception becomes a ``failed`` row with its message;
+to the case's columns (:meth:`Case.columns`) and :data:`METRIC_COLUMNS`. Any exception becomes a ``failed`` row with its message;
 nothing is raised, so one bad case never stops a sweep.
 
 Outcome of a case (first that applies):
 
-1. ``failed``: an error, a numerical failure or an interrupted run (``error`` says which);
-2. ``collision``: the ego's footprint touched an obstacle's (planned or, in closed loop, driven);
+1. ``collision``: the ego's footprint touched an obstacle's (planned or, in closed loop, driven);
+2. ``failed``: an error, a numerical failure or an interrupted run (``error`` says which);
 3. ``wheel lift``: the smallest wheel load of the run was below 0 N: in closed loop the 8-DOF
    vehicle's; with its own model as plant the new planner's planned loads, and for the particle
    and kinematic planners (which have no wheel loads) the quasi-static estimate of the vehicle's
@@ -83,7 +83,7 @@ def task_scenario(task: CaseTask):
 
 
 def run_case(task: CaseTask) -> dict:
-    """Run one case; the row of :data:`RESULT_COLUMNS` (never raises, except on interrupt)."""
+    """Run one case; its result row (never raises, except on interrupt)."""
     global _CASES_RUN
     _CASES_RUN += 1
     row = {**task.case.columns(), **{k: math.nan for k in METRIC_COLUMNS}}
