@@ -7,7 +7,8 @@ import textwrap
 import numpy as np
 import pytest
 
-pytest.importorskip("pandas")
+for _extra in ("pandas", "pyarrow", "distributed"):  # the sweep extra (the command checks for it)
+    pytest.importorskip(_extra)
 
 from ltplan.constants import G
 from ltplan.errors import InputError
