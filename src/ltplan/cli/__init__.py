@@ -9,6 +9,7 @@ Usage (``ltplan --help``, ``ltplan COMMAND --help``)::
     ltplan run SCENARIO [options]         one scenario through a planner, receding horizon
     ltplan paper [options]                the paper's experiments 1-4 and the closed loop (5), with a report
     ltplan cache [--clear]                the cache of compiled planner solvers
+    ltplan sweep SWEEP [options]          many cases on Dask (a local cluster or a scheduler), outcome maps
     ltplan view RUN... [--out FILE.html]  animate and compare runs in a self-contained HTML page
     ltplan export-commonroad SCENARIO OUT.xml  an ltplan scenario as a CommonRoad scenario
 
@@ -52,6 +53,7 @@ SUBCOMMANDS = [
     "validate",
     "run",
     "paper",
+    "sweep",
     "view",
     "export-commonroad",
     "cache",
