@@ -34,6 +34,11 @@ MARGINS = (("min_clearance_m", "min clearance [m]", "min", 1.0),
 LABELS = {"particle": "particle", "kinematic": "kinematic", "double_track": "new"}
 
 
+def _md_cell(text) -> str:
+    """A GFM table cell: ``|`` escaped (``|a_y|`` in a run title would split the cell)."""
+    return str(text).replace("|", "\\|")
+
+
 def facets(spec: SweepSpec, frame) -> list[tuple[str, object]]:
     """``(title, rows)`` per planner x horizon x plant, in the sweep file's order."""
     out = []
@@ -227,7 +232,7 @@ def write_report(out: Path, spec: SweepSpec, frame, timings: list[dict]) -> dict
           "otherwise); collision; stopped (no collision-free plan); not followed (left the road, or in closed loop "
           "the tracker saturated >= 0.2 s or the yaw-rate error reached 0.1 rad/s); failed.", "",
           "## Outcomes", "", "| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
-    md += [f"| {title} | " + " | ".join(str(c[k]) for k in cols) + " |" for title, c in counts]
+    md += [f"| {_md_cell(title)} | " + " | ".join(str(c[k]) for k in cols) + " |" for title, c in counts]
     md += ["", "## Maps", ""] + [f"![{t}]({p.name})" for t, p in figures]
     md += ["", "## Time", "", *[f"- {t}" for t in times]]
     if len(failed):
