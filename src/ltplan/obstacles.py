@@ -2,7 +2,7 @@
 
 An obstacle is a rectangle aligned with the reference path, moving with constant
 acceleration in Frenet coordinates (tangential ``s`` [m] and lateral ``y`` [m], left
-positive). The planners keep the ego vehicle outside an ellipse around each predicted
+positive); one that brakes along the path comes to rest and stays there. The planners keep the ego vehicle outside an ellipse around each predicted
 obstacle position ``(s_o, y_o)``::
 
     ((y_e - y_o) / Dw)^2 + ((s - s_o) / Dl)^2 >= 1,   Dl = dl_ss + T_s * zeta_CA,
@@ -17,21 +17,46 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Obstacle", "TrajectoryObstacle", "ellipse_semi_axes", "ellipse_value", "footprint", "predict_centre", "rectangle_clearance"]
+__all__ = ["Obstacle", "TrajectoryObstacle", "ellipse_semi_axes", "ellipse_value", "footprint", "predict_centre", "rectangle_clearance",
+           "stop_time"]
+
+
+def stop_time(v, a):
+    """Time [s] at which constant acceleration ``a`` brings velocity ``v`` to rest: ``-v / a``
+    when ``a`` opposes ``v``, else infinite (numbers or numpy arrays)."""
+    v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+    opposed = v * a < 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(opposed, -v / np.where(opposed, a, 1.0), np.inf)
+    return float(out) if out.ndim == 0 else out
+
+
+def _until(t, t_stop):
+    """``min(t, t_stop)`` for a number, a numpy array or a casadi expression ``t``."""
+    if isinstance(t, (ca.SX, ca.MX, ca.DM)):
+        return t if not np.isfinite(t_stop) else ca.fmin(t, t_stop)
+    return np.minimum(t, t_stop) if isinstance(t, np.ndarray) else min(t, t_stop)
 
 
 def predict_centre(s0, y0, v_t, v_n, a_t, a_n, t):
-    """Predicted centre ``(s, y)`` [m] at time ``t`` [s] (paper eqs. 10-11).
+    """Predicted centre ``(s, y)`` [m] at time ``t`` [s] (paper eqs. 10-11, braking to rest).
 
-    ``s = s0 + v_t t + a_t t^2 / 2`` and ``y = y0 + v_n t + a_n t^2 / 2``. Only arithmetic is
-    used, so every argument may be a float, a numpy array or a casadi SX/MX expression: the
-    NLP, the planner's guesses and the log all predict with this one function.
+    ``s = s0 + v_t tau + a_t tau^2 / 2`` with ``tau = min(t, t_stop)``: a tangential
+    acceleration that opposes ``v_t`` brakes the obstacle to rest at ``t_stop = -v_t / a_t``
+    (:func:`stop_time`) and it stays there (a braking car does not drive backwards). The lateral
+    motion is eqs. 10-11 as they stand, ``y = y0 + v_n t + a_n t^2 / 2``: a lateral acceleration
+    against the lateral velocity is how a lane change turns back, so it is not stopped.
+    ``v_t``, ``a_t`` are numbers; ``t`` (and the rest) may be numbers, numpy arrays or casadi
+    SX/MX expressions: the NLP, the planner's guesses and the log all predict with this one
+    function.
     """
-    return s0 + v_t * t + 0.5 * a_t * (t * t), y0 + v_n * t + 0.5 * a_n * (t * t)
+    tau = _until(t, stop_time(v_t, a_t))
+    return s0 + v_t * tau + 0.5 * a_t * (tau * tau), y0 + v_n * t + 0.5 * a_n * (t * t)
 
 
 def ellipse_value(s, y, s_o, y_o, dl, dw):
@@ -92,10 +117,9 @@ class Obstacle:
             object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
 
     def predict(self, t):
-        """Predicted centre ``(s, y)`` [m] at time ``t`` [s] (paper eqs. 10-11).
-
-        ``s = s0 + v_t t + a_t t^2 / 2`` and ``y = y0 + v_n t + a_n t^2 / 2``. Only arithmetic
-        is used, so ``t`` may be a float, a numpy array or a casadi SX/MX expression.
+        """Predicted centre ``(s, y)`` [m] at time ``t`` [s]: :func:`predict_centre` (eqs. 10-11,
+        braking to rest along the path); ``t`` may be a float, a numpy array or a casadi
+        SX/MX expression.
         """
         if isinstance(t, (list, tuple)):
             t = np.asarray(t, float)
@@ -111,11 +135,15 @@ class Obstacle:
     heading_offset_rad = 0.0
 
     def at(self, t: float) -> "Obstacle":
-        """This obstacle advanced by ``t`` [s]: new position and velocity, same acceleration."""
+        """This obstacle advanced by ``t`` [s]: new position and velocity, same acceleration;
+        once braked to rest along the path (:func:`predict_centre`) it stays at rest there
+        (``v_t = a_t = 0``)."""
         t = _finite("t", t)
         s, y = self.predict(t)
+        stopped = t >= stop_time(self.v_t_mps, self.a_t_mps2)
         return dataclasses.replace(self, s0_m=s, y0_m=y,
-                                   v_t_mps=self.v_t_mps + self.a_t_mps2 * t,
+                                   v_t_mps=0.0 if stopped else self.v_t_mps + self.a_t_mps2 * t,
+                                   a_t_mps2=0.0 if stopped else self.a_t_mps2,
                                    v_n_mps=self.v_n_mps + self.a_n_mps2 * t)
 
 
