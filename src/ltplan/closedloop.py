@@ -52,7 +52,8 @@ def reference_table(plan_states: np.ndarray, plan_inputs: np.ndarray, model: Veh
 def planner_state_from_plant(model: VehicleModel, x8: np.ndarray, zeta: float, delta: float) -> np.ndarray:
     """The planner-model state that corresponds to the 8-DOF state ``x8`` (x_t = 0), by the
     model's traits (:meth:`~ltplan.models.traits.PlannerTraits.from_eight_dof`)."""
-    named = {"u": x8[0], "v": x8[1], "r": x8[2], "psi_e": x8[9], "y_e": x8[10], "s": x8[11]}
+    named = {"u": x8[0], "v": x8[1], "r": x8[2], "psi_e": x8[9], "y_e": x8[10], "s": x8[11],
+             "a_y_lt": x8[13]}
     return planner_traits(model.name).from_eight_dof(named, zeta, delta, model)
 
 

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 from .errors import InputError
 
+#: Load-transfer formulations of PlannerConfig.formulation (see ltplan.models.double_track).
+FORMULATIONS = ("consistent", "paper")
 #: Largest horizon N a planner accepts (the one place this bound is checked).
 MAX_HORIZON = 200
 
@@ -52,6 +54,12 @@ class PlannerConfig:
     tyre: ``smooth`` or ``exact`` eq. 7 tyre inside the optimiser (double track only).
     rk4_substeps: RK4 steps per shooting interval.
     v_min_power_mps: speed below which the power limit is evaluated at this speed (F8) [m/s].
+    formulation: the lateral acceleration of the double track's load transfer: ``paper``
+        (default: ``a_y = v_x r``, F2, no wheel-load rows: the paper's NLP) or ``consistent``
+        (a lag of sum(F_y)/m, with the wheel-load rows: no planned wheel lift; docs/model.md
+        §2.3, "Load-transfer formulation", for the measurements and the default).
+    min_wheel_load_fraction: in the consistent formulation every planned wheel load is at
+        least this fraction of the wheel's static load [-], in [0, 1) (0: no rows).
     """
 
     model: str = "double_track"
@@ -64,6 +72,8 @@ class PlannerConfig:
     tyre: str = "smooth"
     rk4_substeps: int = 1
     v_min_power_mps: float = 5.0
+    formulation: str = "paper"
+    min_wheel_load_fraction: float = 0.1
 
     def __post_init__(self) -> None:
         from .models import planner_name  # the registry knows the model names and aliases
@@ -82,6 +92,11 @@ class PlannerConfig:
             raise InputError("", "max_obstacles", "must be a non-negative integer", self.max_obstacles)
         if self.tyre not in ("smooth", "exact"):
             raise InputError("", "tyre", "must be 'smooth' or 'exact'", self.tyre)
+        if self.formulation not in FORMULATIONS:
+            raise InputError("", "formulation", f"must be one of {', '.join(FORMULATIONS)}", self.formulation)
+        frac = self.min_wheel_load_fraction
+        if isinstance(frac, bool) or not isinstance(frac, (int, float)) or not (0.0 <= frac < 1.0):
+            raise InputError("", "min_wheel_load_fraction", "must be a number in [0, 1)", frac)
 
 
 @dataclass(frozen=True)
@@ -96,7 +111,16 @@ class SolverOptions:
         CasADi Opti formulation, for comparison).
     max_iter: NLP iterations per step.
     tol: KKT tolerance of the scaled NLP.
-    max_cpu_time_s: IPOPT's CPU-time limit per step [s] (FATROP has none).
+    max_cpu_time_s: IPOPT's CPU-time limit per step [s] (FATROP has none); never above the
+        time budget.
+    time_budget_s: the hard time budget of one planner step [s]; ``None``: the sample time T_s
+        with generated code, else ``max_cpu_time_s`` (:meth:`budget_s`; the NLP in CasADi's
+        virtual machine is not real-time at T_s on a small machine). IPOPT gets it as
+        ``max_wall_time`` (and ``max_cpu_time`` no larger), also for the real-time iteration's
+        cold steps; FATROP has no time option and CasADi's OSQP interface does not take OSQP's
+        ``time_limit``, so those are bounded by ``max_iter`` only. A solve that runs out fails
+        and the planner's fallback chain takes over at once; a step over the budget is logged
+        (``budget_overrun``).
     codegen: compile the NLP's functions to C (cached on disk, :mod:`ltplan.codegen`).
     warm_start: start each step from the shifted previous solution (primal and dual).
     qp_solver: the CasADi conic plugin of the ``rti`` back end.
@@ -109,6 +133,15 @@ class SolverOptions:
     codegen: bool = False
     warm_start: bool = True
     qp_solver: str = "osqp"
+    time_budget_s: float | None = None
+
+    def budget_s(self, ts_s: float) -> float:
+        """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:
+        ``time_budget_s``, or by default ``ts_s`` with code generation and ``max_cpu_time_s``
+        without it."""
+        if self.time_budget_s is not None:
+            return float(self.time_budget_s)
+        return float(ts_s if self.codegen else self.max_cpu_time_s)
 
     def __post_init__(self) -> None:
         from .solvers import available_solvers  # the registry knows the back ends
@@ -122,3 +155,7 @@ class SolverOptions:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError("", name, "must be a positive number", value)
+        budget = self.time_budget_s
+        if budget is not None and not (isinstance(budget, (int, float)) and not isinstance(budget, bool)
+                                       and math.isfinite(budget) and budget > 0):
+            raise InputError("", "time_budget_s", "must be a positive number of seconds (or unset)", budget)

@@ -14,12 +14,17 @@ start the NLP cannot represent). It falls back, in order, to
 Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the result
 (:attr:`PlanResult.fallback`: 0 none, 1 shifted plan, 2 emergency plan) and logged (logger
 ``ltplan.planner``, level INFO). A successful solve ends the fallback chain.
+
+Every step has a hard time budget (:meth:`ltplan.config.SolverOptions.budget_s`; T_s with
+generated code): the solver is stopped there (IPOPT's wall-time limit), which is a failed solve,
+so the fallback chain takes over at once. Steps over the budget are flagged (:attr:`PlanResult.budget_overrun`).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,12 +72,15 @@ class PlanResult:
     (``None`` if no solve was attempted, e.g. a start below the NLP's minimum speed);
     ``fallback`` is the fallback code (:data:`FALLBACK_NONE`, :data:`FALLBACK_SHIFTED`,
     :data:`FALLBACK_EMERGENCY`), ``fallback_kind`` its name (``"none"``, ``"shifted"``,
-    ``"emergency"``).
+    ``"emergency"``); ``step_time_s`` the wall time of the whole step [s] and ``budget_overrun``
+    whether it exceeded the step's time budget (:meth:`~ltplan.config.SolverOptions.budget_s`).
     """
 
     plan: Plan
     solved: Plan | None
     fallback: int = FALLBACK_NONE
+    step_time_s: float = 0.0
+    budget_overrun: bool = False
 
     @property
     def fallback_kind(self) -> str:
@@ -94,7 +102,9 @@ class Planner:
     next consecutive failure (and any after it) gets the emergency plan.
 
     Attributes: ``problem``, ``backend`` (the solver back end), ``model`` (the planner model
-    with this vehicle's numbers, for simulation and logging), ``traits``.
+    with this vehicle's numbers, for simulation and logging), ``traits``, ``budget_s`` (the time
+    budget of one step [s]: the solver stops there and the fallback chain takes over) and
+    ``budget_overruns`` (steps over it so far).
     """
 
     def __init__(self, vehicle: VehicleParams, config: PlannerConfig | None = None,
@@ -117,6 +127,8 @@ class Planner:
         self.consecutive_failures = 0
         self.fallback_counts = {"shifted": 0, "emergency": 0}
         self.n_steps = 0
+        self.budget_s = options.budget_s(config.ts_s)
+        self.budget_overruns = 0
 
     def reset(self) -> None:
         """Forget the warm start (next step starts cold)."""
@@ -250,7 +262,18 @@ class Planner:
 
     def step(self, x: np.ndarray, u_prev: np.ndarray, obstacles: list[Obstacle], road: Road,
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:
-        """Plan from state ``x`` (absolute s, x_t is reset to 0 here)."""
+        """Plan from state ``x`` (absolute s, x_t is reset to 0 here), timed against the budget."""
+        t0 = time.perf_counter()
+        result = self._step(x, u_prev, obstacles, road, y_ref, v_ref, y_bounds)
+        result.step_time_s = time.perf_counter() - t0
+        result.budget_overrun = result.step_time_s > self.budget_s
+        if result.budget_overrun:
+            self.budget_overruns += 1
+            log.info("step %d: %.3f s, over the time budget of %.3f s", self.n_steps, result.step_time_s,
+                     self.budget_s)
+        return result
+
+    def _step(self, x, u_prev, obstacles, road, y_ref, v_ref, y_bounds) -> PlanResult:
         mod = self.model
         self.n_steps += 1
         x0 = np.asarray(x, dtype=float).copy()

@@ -11,7 +11,8 @@ Decision variables are scaled to O(1) (``x = D_x x_bar``).
 Layout of the decision vector ``w`` (scaled): ``[x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]``.
 Layout of the constraints ``g``: the initial-state block ``x_0 - x_init`` followed by ``N`` stage
 blocks of equal size, stage ``k`` holding (in this order) the shooting defect
-``x_{k+1} - F(x_k, u_k)``, the steering-rate limit (8i, F11), the traction limit, the power
+``x_{k+1} - F(x_k, u_k)``, the steering-rate limit (8i, F11), the traction limit, the model's
+wheel-load rows (F_z >= a fraction of the static load; consistent double track), the power
 limit (8d, F8), the model's steering-angle rows, the optional ``|a_y| <= a_y,max`` rows, the
 curvature condition (8f) at ``x_{k+1}`` and one collision row (8e, F9, F12) per obstacle slot
 at ``x_{k+1}``. Equal blocks make the primal-dual warm start a plain shift.
@@ -181,6 +182,8 @@ class PlannerProblem:
         for expr, lo, hi in rows:
             add(expr, lo, hi)
         res.extend(residuals)
+        for expr, lo, hi in traits.wheel_load_rows(outs, veh, cfg):  # F_z >= a fraction of static
+            add(expr, lo, hi)
         # power limit (8d, F8): F_X max(v, v_min) <= P_max (braking limit: a variable bound)
         f_x = traits.longitudinal_force(uk, veh)
         add(f_x * power_speed(xk[ix["v"]], cfg.v_min_power_mps) / veh.max_power_W, -ca.inf, 1.0)

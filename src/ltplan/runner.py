@@ -107,6 +107,39 @@ def run_to_dir(scenario: Scenario, out_dir: Path, label: str | None = None,
     return RunOutput(log=log, csv_path=csv_path, summary=summary, figures=figures)
 
 
+def _budget(log: SimLog) -> dict:
+    """Whole-step wall times [ms] and the steps over the step's time budget."""
+    if "step_time" not in log.rows[0]:
+        return {}
+    step = log.column("step_time") * 1e3
+    return {"step_time_ms": {"median": float(np.median(step)), "p95": float(np.percentile(step, 95)),
+                             "max": float(step.max())},
+            "budget_overrun_steps": int(np.count_nonzero(log.column("budget_overrun")))}
+
+
+#: The logged wheel loads (the planner model's, the 8-DOF plant's) and their summary prefix.
+WHEEL_LOAD_COLUMNS = (("", "Fz_"), ("plant_", "plant_Fz_"))
+
+
+def _wheel_loads(log: SimLog) -> dict:
+    """Least wheel load [N] over the run and the steps with a wheel lifted (F_z <= 0): of the
+    driven state (planner model: ``min_wheel_load_N``, ``wheel_lift_steps``; 8-DOF plant:
+    ``plant_...``) and over each step's plan (``planned_...``), where the log has them."""
+    out = {}
+    row = log.rows[0]
+    for prefix, column in WHEEL_LOAD_COLUMNS:
+        names = [f"{column}{w}" for w in ("fl", "fr", "rl", "rr")]
+        if all(n in row for n in names):
+            least = np.min(np.column_stack([log.column(n) for n in names]), axis=1)
+            out[f"{prefix}min_wheel_load_N"] = float(least.min())
+            out[f"{prefix}wheel_lift_steps"] = int(np.count_nonzero(least <= 0.0))
+    if "plan_min_Fz" in row:
+        planned = log.column("plan_min_Fz")
+        out["planned_min_wheel_load_N"] = float(planned.min())
+        out["planned_wheel_lift_steps"] = int(np.count_nonzero(planned <= 0.0))
+    return out
+
+
 def summarise(log: SimLog, scenario: Scenario, vehicle: VehicleParams) -> dict:
     """Key numbers of a run (SI units; solve times in ms)."""
     if not log.n_steps:
@@ -133,6 +166,8 @@ def summarise(log: SimLog, scenario: Scenario, vehicle: VehicleParams) -> dict:
         "solve_time_ms": {"mean": float(st.mean()), "median": float(np.median(st)),
                           "p95": float(np.percentile(st, 95)), "max": float(st.max()), "first": float(st[0])},
         "iterations_mean": float(log.column("iterations").mean()),
+        **_budget(log),
+        **_wheel_loads(log),
         "wall_time_s": log.wall_time_s,
     }
     if "delta" in log.rows[0]:

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from .collision import COLLISION
-from .config import PlannerConfig, SolverOptions, Weights
+from .config import FORMULATIONS, PlannerConfig, SolverOptions, Weights
 from .constants import G
 from .errors import InputError
 from .fields import Table, load_toml
@@ -136,7 +136,7 @@ FILE_KEYS = {
     "ego": ("s0_m", "y0_m", "speed_mps", "reference_speed_mps"),
     "vehicle": ("preset", "file", "cg_height_factor"),
     "planner": ("model", "horizon", "ts_s", "a_y_max_g", "tyre", "y_buffer_m", "max_iter", "max_cpu_time_s",
-                "solver", "weights"),
+                "solver", "weights", "formulation", "min_wheel_load_fraction", "time_budget_s"),
     "obstacle": ("name", "length_m", "width_m", "s0_m", "y0_m", "v_t_mps", "v_n_mps", "a_t_mps2", "a_n_mps2"),
 }
 WEIGHT_KEYS = ("q", "r", "s", "t")
@@ -237,6 +237,13 @@ def _parse_planner(t: Table) -> tuple[PlannerConfig, SolverOptions]:
     max_iter = t.integer("max_iter", 200, lo=1, hi=100000)
     cpu = t.number("max_cpu_time_s", 5.0, positive=True)
     solver = t.string("solver", "ipopt", choices=available_solvers())
+    # the double track's load transfer: "consistent" (lagged sum F_y / m, wheel loads >=
+    # min_wheel_load_fraction x static) or "paper" (a_y = v r, F2); time_budget_s: per step [s],
+    # default T_s with generated code (SolverOptions.budget_s)
+    defaults = PlannerConfig()
+    formulation = t.string("formulation", defaults.formulation, choices=FORMULATIONS)
+    min_load = t.number("min_wheel_load_fraction", defaults.min_wheel_load_fraction, nonnegative=True, hi=0.99)
+    budget = t.number("time_budget_s", None, positive=True, hi=600.0)
     wt = t.table("weights", required=False, keys=WEIGHT_KEYS)
     weights = Weights()
     if wt is not None:
@@ -251,7 +258,8 @@ def _parse_planner(t: Table) -> tuple[PlannerConfig, SolverOptions]:
     try:
         config = PlannerConfig(model=model, horizon=horizon, ts_s=ts, weights=weights,
                                a_y_max_mps2=a_y_max_g * G if a_y_max_g > 0 else None, tyre=tyre,
-                               y_buffer_m=y_buffer)
+                               y_buffer_m=y_buffer, formulation=formulation, min_wheel_load_fraction=min_load)
     except InputError as exc:  # name the file's key
         raise t.error(exc.field, exc.reason, exc.value) from None
-    return config, SolverOptions(solver=solver, max_iter=max_iter, max_cpu_time_s=cpu)
+    return config, SolverOptions(solver=solver, max_iter=max_iter, max_cpu_time_s=cpu,
+                                 time_budget_s=budget)

@@ -15,6 +15,9 @@ Safety checks made every step (the outcome of a run is :attr:`SimLog.outcome`):
 - a scenario with a goal region (:attr:`Scenario.goal`, e.g. a CommonRoad planning problem) stops
   at the first logged state inside it: outcome ``"goal reached"``.
 
+Each row also logs the planner step's wall time (``step_time``) and whether it exceeded the
+step's time budget (``budget_overrun``, 0/1; :attr:`ltplan.planner.Planner.budget_s`).
+
 An obstacle that is absent at a step (a predicted trajectory that has not begun or has ended)
 logs a NaN position and an infinite ellipse value and clearance.
 """
@@ -163,8 +166,8 @@ def log_units(model: VehicleModel, n_obstacles: int, traits: PlannerTraits | Non
     for name in model.input_names:
         units[name] = model.units[name]
     units.update(traits.log_units(model))
-    units.update({"solve_time": "s", "iterations": "-", "converged": "-", "fallback": "-", "cost": "-",
-                  "status": "-"})
+    units.update({"solve_time": "s", "step_time": "s", "budget_overrun": "-", "iterations": "-",
+                  "converged": "-", "fallback": "-", "cost": "-", "status": "-"})
     for j in range(n_obstacles):
         units.update({f"obs{j}_x": "m", f"obs{j}_y": "m", f"obs{j}_s": "m", f"obs{j}_y_e": "m",
                       f"ellipse_{j}": "-", f"clearance_{j}": "m"})
@@ -284,8 +287,10 @@ def _row(planner: Planner, road, t, x, u, result, obstacles: list[Obstacle]) -> 
     for name, value in zip(model.input_names, u):
         row[name] = float(value)
     row.update(planner.traits.log_values(model, x, out))
+    row.update(planner.traits.plan_log_values(model, result.plan.states, result.plan.inputs))
     solved = result.solved
     row.update({"solve_time": solved.solve_time_s if solved else 0.0,
+                "step_time": result.step_time_s, "budget_overrun": int(result.budget_overrun),
                 "iterations": solved.iterations if solved else 0,
                 "converged": int(bool(solved and solved.success)), "fallback": int(result.fallback),
                 "cost": solved.cost if solved and solved.success else math.nan,

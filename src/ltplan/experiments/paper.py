@@ -29,9 +29,20 @@ from .timing import interleaved_timing, time_paper_style, timing_table
 from .validation import default_plan, run_validation
 
 __all__ = ["CRITERIA", "EXPERIMENTS", "PAPER_TABLE1", "PLANNER_RUNS", "PaperResults", "PlannerRun",
-           "check_findings", "run_paper", "timing_table"]
+           "PAPER_TIME_BUDGET_S", "check_findings", "paper_mode", "run_paper", "timing_table"]
 
 Progress = Callable[[str], None]
+
+
+#: Time budget of a planner step in the paper's runs [s]: IPOPT's former CPU-time limit, so that
+#: every run converges at every step as before, also without generated code.
+PAPER_TIME_BUDGET_S = 5.0
+
+
+def paper_mode(scenario):
+    """``scenario`` with the paper's planner: the load transfer from ``a_y = v_x r`` (F2) and no
+    wheel-load rows (``formulation="paper"``), and a time budget of PAPER_TIME_BUDGET_S."""
+    return scenario.with_planner(formulation="paper").with_solver(time_budget_s=PAPER_TIME_BUDGET_S)
 
 
 def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress: Progress = print,
@@ -47,7 +58,7 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     """
     res = PaperResults(out_dir=out_dir, quick=quick, codegen=codegen)
     t_start = time.perf_counter()
-    scenario = load_scenario("paper")
+    scenario = paper_mode(load_scenario("paper"))
     if quick:
         scenario = dataclasses.replace(scenario, duration_s=11.0)
     res.scenario = scenario

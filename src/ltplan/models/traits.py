@@ -35,7 +35,7 @@ REQUIRED_STATES = ("v", "psi_e", "y_e", "s", "x_t", "zeta")
 
 #: Scales of the NLP variables by name (x = scale * x_bar keeps the variables O(1)); ``s`` and
 #: ``x_t`` are scaled by the horizon (see :meth:`PlannerTraits.scales`).
-STATE_SCALES = {"v": 20.0, "psi_e": 0.2, "y_e": 2.0, "v_y": 1.0, "r": 0.3, "zeta": 20.0}
+STATE_SCALES = {"v": 20.0, "psi_e": 0.2, "y_e": 2.0, "v_y": 1.0, "r": 0.3, "zeta": 20.0, "a_y_lt": 5.0}
 INPUT_SCALES = {"psidot": 0.3, "delta": 0.1, "a": 5.0, "F_X": 1e4, "u_ca": 5.0}
 #: Speed at which the reference planners' weights are converted (psidot = v_ref delta / L) [m/s].
 WEIGHT_REFERENCE_SPEED_MPS = 20.0
@@ -91,6 +91,10 @@ class PlannerTraits:
         ``a_x^2 + a_y^2 <= (mu g)^2``."""
         use = (outputs["a_x"] ** 2 + outputs["a_y"] ** 2) / (vehicle.mu * G) ** 2
         return [(use, -ca.inf, 1.0)], []
+
+    def wheel_load_rows(self, outputs: dict, vehicle, config) -> list:
+        """Rows ``(expr, lo, hi)`` that keep every wheel loaded (none here: no wheel loads)."""
+        return []
 
     def longitudinal_force(self, uk, vehicle):
         """Total longitudinal force F_X [N] of input ``uk`` (for the power limit, 8d/F8)."""
@@ -164,4 +168,8 @@ class PlannerTraits:
 
     def log_values(self, model: VehicleModel, x: np.ndarray, outputs: dict) -> dict[str, float]:
         """The extra columns' values at state ``x`` with the model's ``outputs`` there."""
+        return {}
+
+    def plan_log_values(self, model: VehicleModel, states: np.ndarray, inputs: np.ndarray) -> dict[str, float]:
+        """Extra columns (among :meth:`log_units`) taken from the step's plan (absolute s)."""
         return {}

@@ -16,7 +16,9 @@ rate cost) use the previous stage's input, and the curvature condition (8f) and 
 Decision vector (scaled as in the problem): ``[x_0, v_0, u_0, x_1, v_1, u_1, ..., x_N, v_N]``.
 Every row is the problem's stage function evaluated on these variables, so the optimum is the
 same (a test and the benchmark check cost and first input at every step). FATROP takes no dual
-warm start (its interface ignores the multipliers it is given).
+warm start (its interface ignores the multipliers it is given), and it has no time option: the
+step's time budget (:attr:`~ltplan.config.SolverOptions.time_budget_s`) is not imposed on it,
+only ``max_iter``; its overruns are still logged (``budget_overrun``).
 """
 
 from __future__ import annotations

@@ -11,11 +11,19 @@ from ..problem import Plan, PlannerProblem
 from .base import Raw, library_name, solve_nlp
 
 
-def ipopt_options(options: SolverOptions) -> dict:
-    """IPOPT settings for the planner NLP."""
+def ipopt_options(options: SolverOptions, ts_s: float | None = None) -> dict:
+    """IPOPT settings for the planner NLP.
+
+    The step's time budget (:meth:`SolverOptions.budget_s` for sample time ``ts_s`` [s]) is
+    IPOPT's ``max_wall_time`` (IPOPT >= 3.14) and caps ``max_cpu_time``; without ``ts_s`` only
+    an explicit ``time_budget_s`` is imposed.
+    """
+    budget = options.budget_s(ts_s) if ts_s is not None else options.time_budget_s
+    limits = {"max_cpu_time": options.max_cpu_time_s} if budget is None else \
+        {"max_cpu_time": min(options.max_cpu_time_s, budget), "max_wall_time": budget}
     return {
         "print_level": 0, "sb": "yes", "max_iter": options.max_iter, "tol": options.tol,
-        "acceptable_tol": 1e-4, "acceptable_iter": 5, "max_cpu_time": options.max_cpu_time_s,
+        "acceptable_tol": 1e-4, "acceptable_iter": 5, **limits,
         "mu_strategy": "adaptive", "nlp_scaling_method": "gradient-based",
         # the variables are scaled already: MUMPS' own scaling passes only cost time here
         "mumps_permuting_scaling": 0, "mumps_scaling": 0,
@@ -40,7 +48,7 @@ class IpoptBackend:
         self.compiled = None
         self.nlp = problem.assemble(ca.MX if options.codegen else ca.SX)
         self.nlp.pop("res")
-        opts = {"ipopt": ipopt_options(options), "print_time": False, "error_on_fail": False}
+        opts = {"ipopt": ipopt_options(options, problem.config.ts_s), "print_time": False, "error_on_fail": False}
         solver = ca.nlpsol("planner", "ipopt", self.nlp, opts)
         if options.codegen:
             self.compiled = compile_solver(solver, library_name("", problem))

@@ -6,7 +6,9 @@ shifted previous solution and solves one convex QP: the Hessian is the Gauss-New
 ``2 J_r^T J_r`` of the cost residual (every term of eqs. 8-9 is a weighted square), the
 constraints (dynamics, traction, collision rows, ...) are linearised. Without a converged start
 there is nothing to iterate from, so a step without multipliers (the first, or after a failure)
-is solved to convergence by the ``ipopt`` back end with the same options. The quality lost
+is solved to convergence by the ``ipopt`` back end with the same options (and time budget).
+The QP itself runs without a time limit: CasADi 3.7's OSQP interface does not accept OSQP's
+``time_limit`` (its ``max_iter`` bounds it); a step over its budget is logged. The quality lost
 against full convergence is measured by the benchmark (``benchmarks/``).
 """
 
