@@ -26,7 +26,7 @@ WHEELS = ("fl", "fr", "rl", "rr")
 
 def test_config_defaults_and_checks():
     cfg = PlannerConfig()
-    assert (cfg.formulation, cfg.min_wheel_load_fraction) == ("paper", 0.1)
+    assert (cfg.formulation, cfg.min_wheel_load_fraction) == ("consistent", 0.1)
     for bad in ({"formulation": "tum"}, {"min_wheel_load_fraction": 1.0}, {"min_wheel_load_fraction": -0.1},
                 {"min_wheel_load_fraction": True}):
         with pytest.raises(InputError):

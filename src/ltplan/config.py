@@ -54,10 +54,10 @@ class PlannerConfig:
     tyre: ``smooth`` or ``exact`` eq. 7 tyre inside the optimiser (double track only).
     rk4_substeps: RK4 steps per shooting interval.
     v_min_power_mps: speed below which the power limit is evaluated at this speed (F8) [m/s].
-    formulation: the lateral acceleration of the double track's load transfer: ``paper``
-        (default: ``a_y = v_x r``, F2, no wheel-load rows: the paper's NLP) or ``consistent``
-        (a lag of sum(F_y)/m, with the wheel-load rows: no planned wheel lift; docs/model.md
-        §2.3, "Load-transfer formulation", for the measurements and the default).
+    formulation: the lateral acceleration of the double track's load transfer: ``consistent``
+        (default: a lag of sum(F_y)/m, with the wheel-load rows: no planned wheel lift) or
+        ``paper`` (``a_y = v_x r``, F2, no wheel-load rows: the paper's NLP, which ``ltplan
+        paper`` uses); docs/model.md §2.3, "Load-transfer formulation", for the measurements.
     min_wheel_load_fraction: in the consistent formulation every planned wheel load is at
         least this fraction of the wheel's static load [-], in [0, 1) (0: no rows).
     """
@@ -72,7 +72,7 @@ class PlannerConfig:
     tyre: str = "smooth"
     rk4_substeps: int = 1
     v_min_power_mps: float = 5.0
-    formulation: str = "paper"
+    formulation: str = "consistent"
     min_wheel_load_fraction: float = 0.1
 
     def __post_init__(self) -> None:

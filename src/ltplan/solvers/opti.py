@@ -90,7 +90,7 @@ class OptiBackend:
         self._bound_w = np.concatenate([self._i_both, self._i_lo, self._i_hi])
         self.n_g = len(prob.lbg)
         assert opti.ng == self.n_g + len(self._bound_w), (opti.ng, self.n_g, len(self._bound_w))
-        opti.solver("ipopt", {"expand": False, "print_time": False}, ipopt_options(self.options))
+        opti.solver("ipopt", {"expand": False, "print_time": False}, ipopt_options(self.options, self.problem.config.ts_s))
         for par, n in ((self.P, prob.n_p), (self._lb_both, len(self._i_both)), (self._ub_both, len(self._i_both)),
                        (self._lb_lo, len(self._i_lo)), (self._ub_hi, len(self._i_hi))):
             opti.set_value(par, np.zeros(n))
