@@ -9,7 +9,6 @@ import pytest
 
 from ltplan.collision import COLLISION
 from ltplan.config import PlannerConfig, SolverOptions
-from ltplan.models import build_model
 from ltplan.models.parameters import VEHICLE_FIELDS, vehicle_vector
 from ltplan.obstacles import Obstacle, ellipse_semi_axes
 from ltplan.problem import PlannerProblem
@@ -103,7 +102,7 @@ def test_one_problem_serves_every_vehicle(suv):
         p = prob.parameters(vehicle_vector(veh), states[0], np.zeros(prob.nu), np.zeros(4), 0.0, 20.0, [])
         rows[veh.name] = np.asarray(g_fn(w, p)).ravel()
         # the defect of stage 0 is x_1 - RK4 step of the vehicle's own (numeric) model
-        numeric = build_model("double_track", veh).rk4_step(0.1)
+        numeric = prob.traits.build(veh, prob.config).rk4_step(0.1)  # the vehicle's own numeric model
         x1 = np.asarray(numeric(states[0], inputs[0], 0.0)).ravel()
         np.testing.assert_allclose(rows[veh.name][prob.nx: 2 * prob.nx] * prob.x_scale, states[1] - x1, atol=1e-9)
     assert np.abs(rows["suv"] - rows["van"]).max() > 1e-3
