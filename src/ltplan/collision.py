@@ -34,9 +34,6 @@ NODE_FIELDS = ("active", "s", "y", "dl", "dw")
 class EllipseCollision:
     """The paper's collision ellipse (eq. 8e, F9, F12) as NLP parameters, rows and values."""
 
-    fields = ELLIPSE_FIELDS
-    node_fields = NODE_FIELDS
-
     @property
     def n_node_fields(self) -> int:
         return len(NODE_FIELDS)

@@ -35,7 +35,7 @@ import numpy as np
 from .collision import COLLISION
 from .config import PlannerConfig
 from .errors import InputError
-from .models import VehicleModel, planner_traits
+from .models import REQUIRED_STATES, VehicleModel, planner_traits
 from .models.base import rk4
 from .models.parameters import N_VEHICLE_PARAMETERS, VehicleNumbers, VehicleSymbols, vehicle_vector
 
@@ -84,11 +84,16 @@ class PlannerProblem:
         self.model: VehicleModel = self.traits.build(VehicleSymbols(ca.SX), config)
         self.collision = COLLISION
         mod, N = self.model, config.horizon
+        missing = [name for name in REQUIRED_STATES if name not in mod.state_names]
+        if missing:
+            raise ValueError(f"planner model {config.model!r} lacks the states {missing} that every planner "
+                             "model has (ltplan.models.traits)")
         self.nx, self.nu, self.N = mod.nx, mod.nu, N
         self.x_scale, self.u_scale = self.traits.scales(mod, config)
         self.ix = {name: mod.ix(name) for name in ("v", "psi_e", "y_e", "s", "x_t", "zeta")}
         self.n_obstacle_slots = max(config.max_obstacles, 1)
         self.stage, lb_block, ub_block, state_only = self._stage_function(ca.SX)
+        self._bounds = (lb_block, ub_block)
         self.block_size = len(lb_block)
         #: parameters of one obstacle slot (semi-axes and the predicted centre at the N+1 nodes)
         self.slot_size = self.collision.slot_size(N + 1)
@@ -211,8 +216,6 @@ class PlannerProblem:
         fn = ca.Function("stage", [xk_bar, uk_bar, xn_bar, u_before, kap_k, kap_n, ref, obs, p_veh],
                          [g_out, res_out],
                          ["xk", "uk", "xn", "u_before", "kappa_k", "kappa_n", "ref", "obs", "veh"], ["g", "res"])
-        if sym is ca.SX:
-            self._bounds = (lb, ub)
         return fn, lb, ub, state_only
 
     def split_parameters(self, p):

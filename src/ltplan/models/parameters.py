@@ -42,19 +42,23 @@ def planner_tyre(vehicle: VehicleParams) -> SimplifiedTyre:
     return vehicle.tyre.fit_simplified((0.25 * min(fz_f, fz_r), 1.75 * max(fz_f, fz_r)))
 
 
-class VehicleSymbols:
-    """The attributes of a vehicle that the planner models read, as entries of a symbolic vector.
-
-    Duck-types the part of :class:`~ltplan.vehicle.VehicleParams` the planner models use:
-    every name in :data:`VEHICLE_FIELDS`, the derived quantities (wheelbase, roll-axis height,
-    h', static wheel loads; the same property code as VehicleParams) and :attr:`planner_tyre`.
-    ``vector`` is the symbol itself (``ca.SX`` or ``ca.MX``), an input of the model's functions.
-    """
+class _VehicleView:
+    """The derived quantities of a vehicle (wheelbase, roll-axis height, h', static wheel loads)
+    from the fields of :data:`VEHICLE_FIELDS`: the same property code as VehicleParams."""
 
     wheelbase_m = VehicleParams.wheelbase_m
     h_roll_axis_m = VehicleParams.h_roll_axis_m
     h_prime_m = VehicleParams.h_prime_m
     static_wheel_loads_N = VehicleParams.static_wheel_loads_N
+
+
+class VehicleSymbols(_VehicleView):
+    """The attributes of a vehicle that the planner models read, as entries of a symbolic vector.
+
+    Duck-types the part of :class:`~ltplan.vehicle.VehicleParams` the planner models use:
+    every name in :data:`VEHICLE_FIELDS`, the derived quantities and :attr:`planner_tyre`.
+    ``vector`` is the symbol itself (``ca.SX`` or ``ca.MX``), an input of the model's functions.
+    """
 
     def __init__(self, sym=ca.SX, name: str = "veh"):
         self.vector = sym.sym(name, N_VEHICLE_PARAMETERS)
@@ -65,15 +69,10 @@ class VehicleSymbols:
         self.name = name
 
 
-class VehicleNumbers:
+class VehicleNumbers(_VehicleView):
     """The same attributes as :class:`VehicleSymbols`, as plain floats read from a numeric
     vehicle vector: a model built from it has the vehicle's numbers as constants (no ``veh``
     input), as a formulation written by hand with the numbers in it would."""
-
-    wheelbase_m = VehicleParams.wheelbase_m
-    h_roll_axis_m = VehicleParams.h_roll_axis_m
-    h_prime_m = VehicleParams.h_prime_m
-    static_wheel_loads_N = VehicleParams.static_wheel_loads_N
 
     def __init__(self, vector, name: str = "veh"):
         vector = np.asarray(vector, dtype=float).ravel()
@@ -98,4 +97,4 @@ def is_symbolic(vehicle) -> bool:
 
 def tyre_of(vehicle) -> SimplifiedTyre:
     """The eq. 7 tyre of a vehicle (VehicleParams: fitted; VehicleSymbols / VehicleNumbers: its own)."""
-    return vehicle.planner_tyre if isinstance(vehicle, (VehicleSymbols, VehicleNumbers)) else planner_tyre(vehicle)
+    return vehicle.planner_tyre if isinstance(vehicle, _VehicleView) else planner_tyre(vehicle)
