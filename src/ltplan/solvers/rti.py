@@ -63,6 +63,8 @@ class RtiBackend:
             self.compiled = compile_library(lin, library_name("rti_", problem))
             lin = ca.external("rti_linearise", str(self.compiled.path))
         self.linearise = lin
+        #: the NLP's objective alone, for the cost of the iterate (the linearisation is not needed there)
+        self.objective = ca.Function("rti_objective", [w, p], [ca.sumsqr(res)], ["w", "p"], ["f"])
         opts = {**QP_OPTIONS.get(options.qp_solver, {}), "error_on_fail": False}
         self.qp = ca.conic("rti_qp", options.qp_solver, {"h": hess.sparsity(), "a": j_g.sparsity()}, opts)
 
@@ -88,7 +90,7 @@ class RtiBackend:
         w = w0 + np.asarray(sol["x"]).ravel()
         ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
         states, inputs = prob.unpack(w)
-        f = float(self.linearise(w, p)[4])
+        f = float(self.objective(w, p))
         plan = Plan(success=ok, status="rti" if ok else f"rti QP failed ({stats.get('return_status', '?')})",
                     iterations=1, solve_time_s=elapsed, cost=f, states=states, inputs=inputs)
         raw = {"w": w, "lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_a"]).ravel()}
