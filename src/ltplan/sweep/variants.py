@@ -56,7 +56,11 @@ def build_scenario(base: dict, source: str, settings: dict, values: list[tuple[F
     sc = parse_scenario(data, src)
     if vehicle_values:
         sc = dataclasses.replace(sc, vehicle=_vehicle(sc, vehicle_values))
-    return sc.with_solver(codegen=codegen)
+    # a case's result must not depend on the worker's load: a step budget of T_s (the real-time
+    # default) would end slow steps on a busy worker in the fallback chain, so a case gets the
+    # CPU-time limit as its budget unless its scenario sets one
+    budget = sc.solver.time_budget_s if sc.solver.time_budget_s is not None else sc.solver.max_cpu_time_s
+    return sc.with_solver(codegen=codegen, time_budget_s=budget)
 
 
 def _vehicle(sc: Scenario, values: list[tuple[FieldKey, object]]):
