@@ -172,3 +172,35 @@ def test_interrupted_parallel_closed_loop_stops_its_workers(tmp_path):
         run_closed_loop(sc, tmp_path, False, lambda msg: None, _closed_loop_entries(), runs, check=check, workers=2)
     assert runs == []  # 20 s runs cannot have finished in 3 s
     assert multiprocessing.active_children() == []
+
+
+def test_closed_loop_soft_constraints_change_only_the_constraint_handling():
+    """``ltplan paper --closed-loop-constraints soft``: experiment 5's planners get soft constraints
+    and the road bound on the body's corners (the soft form of the bound); every other setting
+    stays the paper's, and ``hard`` leaves the paper's scenario as it is."""
+    import dataclasses
+
+    from ltplan.experiments.closed_loop import closed_loop_scenario
+    from ltplan.experiments.paper import paper_mode
+    from ltplan.scenario import load_scenario
+
+    paper = paper_mode(load_scenario("paper"))
+    assert closed_loop_scenario(paper, "hard") is paper
+    soft = closed_loop_scenario(paper, "soft")
+    assert (soft.planner.constraints, soft.planner.road_bound) == ("soft", "corners")
+    changed = {f.name for f in dataclasses.fields(paper.planner)
+               if getattr(paper.planner, f.name) != getattr(soft.planner, f.name)}
+    assert changed == {"constraints", "road_bound"}
+    assert soft.solver == paper.solver and soft.vehicle == paper.vehicle
+    with pytest.raises(ValueError):
+        closed_loop_scenario(paper, "loose")
+
+
+def test_paper_command_takes_the_closed_loop_constraints(capsys):
+    from ltplan.cli import build_parser, main
+
+    args = build_parser().parse_args(["paper", "--closed-loop-constraints", "soft"])
+    assert args.closed_loop_constraints == "soft"
+    assert build_parser().parse_args(["paper"]).closed_loop_constraints == "hard"
+    assert main(["paper", "--closed-loop-constraints", "loose"]) == 2
+    assert "--closed-loop-constraints" in capsys.readouterr().err

@@ -45,6 +45,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), metavar="K",
                    help="processes for experiment 5's closed-loop runs (default: 2, or 1 on a one-core "
                         "machine); experiments 1-4 are timed in one process regardless")
+    p.add_argument("--closed-loop-constraints", choices=("hard", "soft"), default="hard",
+                   help="experiment 5's planners with the paper's hard constraints, or with soft ones (exact L1 "
+                        "slacks on the road bound of the body's corners, collision and |a_y| rows), so that the "
+                        "NLP stays feasible from any measured state")
     p.set_defaults(handler=cmd_paper)
 
 
@@ -66,13 +70,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
     res = run_paper(out, quick=args.quick, codegen=not args.no_codegen, progress=lambda m: print(m, flush=True),
                     step_progress=progress_printer("      "), baseline_steps=args.baseline_steps,
                     closed_loop=not args.no_closed_loop, timing_repeats=args.timing_repeats,
-                    workers=args.workers)
+                    workers=args.workers, closed_loop_constraints=args.closed_loop_constraints)
     if sys.stdout.isatty():
         print()
     print("Writing figures and report ...", flush=True)
     command = (f"ltplan paper --out {args.out}" + (" --quick" if args.quick else "")
                + (" --no-codegen" if args.no_codegen else "") + f" --baseline-steps {args.baseline_steps}"
-               + f" --timing-repeats {args.timing_repeats}")
+               + f" --timing-repeats {args.timing_repeats}"
+               + (" --closed-loop-constraints soft" if args.closed_loop_constraints == "soft" else ""))
     summary = write_report(res, command=command)
     print("\nFindings:")
     for f in summary["findings"]:
@@ -85,7 +90,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     print(format_table(["planner", "N", "mean", "median", "p95", "paper mean", "paper/ltplan", "paper-style here"], rows))
     exp5 = summary.get("experiment5")
     if exp5:
-        print(f"\nExperiment 5 (closed loop, 8-DOF + tracking NMPC): the paper's claim is "
+        print(f"\nExperiment 5 (closed loop, 8-DOF + tracking NMPC, {args.closed_loop_constraints} constraints): "
+              f"the paper's claim is "
               f"{exp5['verdict']['verdict'].upper()}")
         for text in exp5["verdict"]["statements"]:
             print(f"  {text}")

@@ -26,7 +26,12 @@ from .design import CG_FACTORS, CLOSED_LOOP_PLANNERS, EXPERIMENTS, FOLLOW_CRITER
 from .results import ClosedLoopRun
 from .verdicts import Check
 
-__all__ = ["ClosedLoopRun", "closed_loop_plan", "follow_checks", "not_followed", "run_closed_loop", "verdict"]
+__all__ = ["CLOSED_LOOP_CONSTRAINTS", "ClosedLoopRun", "closed_loop_plan", "closed_loop_scenario", "follow_checks",
+           "not_followed", "run_closed_loop", "verdict"]
+
+#: Constraint handling of experiment 5's planners: ``hard`` (the paper's) or ``soft`` (the
+#: road-corner, collision, |a_y| and wheel-load rows with exact L1 slacks).
+CLOSED_LOOP_CONSTRAINTS = ("hard", "soft")
 
 
 def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, str, str, float]]:
@@ -39,6 +44,18 @@ def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, 
     if quick:
         plan = [p for p in plan if p[1] == 13 and p[5] == 1.05 and p[3] in ("particle", "new")]
     return plan
+
+
+def closed_loop_scenario(scenario: Scenario, constraints: str = "hard") -> Scenario:
+    """The scenario experiment 5's planners run on: ``scenario`` (the paper's mode) with hard
+    constraints, or with ``constraints="soft"``. Soft constraints need the road bound on the
+    body's corners (the paper's bound on the centre is a hard variable bound; with it the NLP is
+    infeasible once the 8-DOF vehicle has left the lane); everything else stays the paper's."""
+    if constraints not in CLOSED_LOOP_CONSTRAINTS:
+        raise ValueError(f"constraints must be one of {CLOSED_LOOP_CONSTRAINTS}, not {constraints!r}")
+    if constraints == "hard":
+        return scenario
+    return scenario.with_planner(constraints="soft", road_bound="corners")
 
 
 def run_closed_loop(scenario: Scenario, out_dir: Path, codegen: bool, progress: Callable[[str], None],

@@ -22,7 +22,7 @@ from ..interrupts import InterruptLatch
 from ..runner import build_planner, compiled_library, run_to_dir
 from ..scenario import load_scenario
 from ..vehicle import load_vehicle
-from .closed_loop import closed_loop_plan, run_closed_loop
+from .closed_loop import closed_loop_plan, closed_loop_scenario, run_closed_loop
 from .design import CRITERIA, EXPERIMENTS, PAPER_TABLE1, PLANNER_RUNS, TIMING_REPEATS
 from .findings import TIMED_NEW, TIMED_REFERENCES, check_findings
 from .results import PaperResults, PlannerRun
@@ -51,7 +51,8 @@ def paper_mode(scenario):
 def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress: Progress = print,
               step_progress: Callable[[int, int, dict], None] | None = None,
               baseline_steps: int = 0, closed_loop: bool = True,
-              timing_repeats: int = TIMING_REPEATS, workers: int = 1) -> PaperResults:
+              timing_repeats: int = TIMING_REPEATS, workers: int = 1,
+              closed_loop_constraints: str = "hard") -> PaperResults:
     """Run experiments 1-4 (and 5, the closed loop, unless ``closed_loop`` is false) into ``out_dir``.
 
     ``quick``: shorter runs (11 s scenario, one sine-steer amplitude) for tests. ``codegen``:
@@ -60,7 +61,8 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     timing passes of the N = 13 planners behind finding 5 (0: none; the finding is then not checked).
     ``workers``: processes for experiment 5's closed-loop runs (no timing of them enters a
     finding); experiments 1-4 always run in this process, one at a time, so their solve times are
-    measured without a neighbour.
+    measured without a neighbour. ``closed_loop_constraints``: ``hard`` (the paper's) or ``soft``
+    for experiment 5's planners (:func:`.closed_loop.closed_loop_scenario`).
     """
     res = PaperResults(out_dir=out_dir, quick=quick, codegen=codegen)
     t_start = time.perf_counter()
@@ -68,6 +70,8 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     if quick:
         scenario = dataclasses.replace(scenario, duration_s=11.0)
     res.scenario = scenario
+    cl_scenario = closed_loop_scenario(scenario, closed_loop_constraints)
+    res.closed_loop_constraints = closed_loop_constraints
     cl_plan = closed_loop_plan(quick) if closed_loop else []
     n_runs = 1 + len(EXPERIMENTS) * len(PLANNER_RUNS) + (1 if timing_repeats else 0) + len(cl_plan)
     index = 0
@@ -78,7 +82,7 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     try:
         latch.__enter__()
         if codegen:
-            _compile_planners(scenario, cl_plan, progress, res)
+            _compile_planners(scenario, cl_scenario, cl_plan, progress, res)
             latch.check()
         index += 1
         progress(f"[{index}/{n_runs}] experiment 1: sine steer, planner model vs 8-DOF model (Fig. 4)")
@@ -127,7 +131,7 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
             res.timing_repeats = interleaved_timing(timed, timing_repeats, check=latch.check)
             progress(f"      done in {time.perf_counter() - t0:.0f} s")
         timed.clear()
-        run_closed_loop(scenario, out_dir, codegen, progress, cl_plan, res.closed_loop, step_progress,
+        run_closed_loop(cl_scenario, out_dir, codegen, progress, cl_plan, res.closed_loop, step_progress,
                         index_offset=index, n_total=n_runs, check=latch.check, workers=workers)
         latch.check()
     except KeyboardInterrupt:
@@ -138,20 +142,21 @@ def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress
     return res
 
 
-def _compile_planners(scenario, cl_plan: list, progress: Progress, res: PaperResults) -> None:
-    """Build every planner configuration of the experiments once, their C compiles two at a time
+def _compile_planners(scenario, cl_scenario, cl_plan: list, progress: Progress, res: PaperResults) -> None:
+    """Build every planner configuration of the experiments once (experiments 2 and 3 on
+    ``scenario``, experiment 5 on ``cl_scenario``), their C compiles two at a time
     (:func:`ltplan.solvers.prebuild`); the runs then find them built. One compiled solver serves
     both CG variants of a configuration (vehicle numbers are NLP parameters)."""
     from ..problem import PlannerProblem
     from ..solvers import prebuild
     from ..tracking import built_tracker
 
-    def config(model, horizon, ay_g):
-        return scenario.with_planner(model=model, horizon=horizon,
+    def config(model, horizon, ay_g, base=scenario):
+        return base.with_planner(model=model, horizon=horizon,
                                      a_y_max_mps2=None if ay_g is None else ay_g * G).planner
 
     configs = [config(model, horizon, ay_g) for _, horizon, ay_g in EXPERIMENTS for _, model, _ in PLANNER_RUNS]
-    configs += [config(model, horizon, ay_g) for _, horizon, ay_g, _, model, _ in cl_plan]
+    configs += [config(model, horizon, ay_g, cl_scenario) for _, horizon, ay_g, _, model, _ in cl_plan]
     configs = sorted(set(configs), key=lambda c: (c.model != "double_track", -c.horizon))  # longest first
     options = dataclasses.replace(scenario.solver, codegen=True)
     t0 = time.perf_counter()

@@ -60,6 +60,7 @@ class PaperResults:
     baseline: dict = field(default_factory=dict)                # paper-style solve times, if run
     timing_repeats: dict[str, list[float]] = field(default_factory=dict)
     closed_loop: list[ClosedLoopRun] = field(default_factory=list)
+    closed_loop_constraints: str = "hard"                       # experiment 5's planners: hard or soft
     scenario: Scenario | None = None
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0

@@ -118,7 +118,7 @@ def write_report(res: PaperResults, command: str = "ltplan paper") -> dict:
                       horizon=r.horizon, a_y_max_g=r.a_y_max_g, csv=r.csv, **{"summary": r.summary}) for r in res.runs],
         "findings": findings, "timing": timing, "timing_repeats_ms": res.timing_repeats,
         "experiment5": None if closed is None else {
-            "verdict": closed, "runs": [dict(label=r.planner_label, model=r.model, cg_factor=r.cg_factor,
+            "verdict": closed, "constraints": res.closed_loop_constraints, "runs": [dict(label=r.planner_label, model=r.model, cg_factor=r.cg_factor,
                                              horizon=r.horizon, metrics=r.metrics, outcome=r.summary["outcome"],
                                              csv=r.csv) for r in res.closed_loop]}, "paper_table1_s": {f"{m}_N{n}": v for (m, n), v in PAPER_TABLE1.items()},
         "criteria": CRITERIA, "parameters": [dict(zip(("parameter", "value", "unit", "source"), r))

@@ -259,7 +259,7 @@ def _closed_loop_blocks(res: PaperResults, closed: dict, figures: dict[str, str]
                     "its reference (lateral position, course, yaw rate, speed) into the road-wheel angle and wheel "
                     "torques, within the steering angle and rate limits, the power limit and the friction ellipse. "
                     "Errors are measured at the controller rate against the latest plan; clearance is between the "
-                    "8-DOF vehicle's footprint and the obstacles' footprints."),
+                    "8-DOF vehicle's footprint and the obstacles' footprints. " + _closed_loop_constraints_text(res)),
          Block("table", headers=["N", "planner", "SUV", "outcome", "lat. error max [m]", "lat. error RMS [m]",
                                  "yaw-rate error max [deg/s]", "peak a_y [g]", "peak LTR", "min clearance [m]",
                                  "collision", "tracker at a limit [s]", "CSV"],
@@ -279,6 +279,14 @@ def _closed_loop_blocks(res: PaperResults, closed: dict, figures: dict[str, str]
     for text in closed["statements"]:
         b.append(Block("p", text))
     return b
+
+
+def _closed_loop_constraints_text(res: PaperResults) -> str:
+    """Which constraint handling experiment 5's planners had."""
+    if res.closed_loop_constraints == "soft":
+        return ("The planners ran with soft constraints (road bound on the body's corners, collision and |a_y| "
+                "rows relaxed by slacks with an exact L1 penalty), everything else as in the paper.")
+    return "The planners ran in the paper's formulation, with hard constraints."
 
 
 def _finding_notes(findings: list[dict]) -> list[tuple[int, str]]:
