@@ -41,6 +41,7 @@ from ltplan.simulation import OUTCOME_COMPLETED, OUTCOME_GOAL, OUTCOME_ROAD_END,
 
 PUBLIC = Path(__file__).parent / "data" / "commonroad" / "public"
 US101 = PUBLIC / "USA_US101-1_1_T-1.xml"
+ZAM = PUBLIC / "ZAM_Tutorial-1_2_T-1.xml"
 #: Gap allowed between neighbouring lanelets in the lanelets' union (their shared boundaries are
 #: digitised separately and differ by up to 3 cm in this file) [m].
 UNION_GAP_M = 0.05
@@ -115,10 +116,23 @@ def _csv_states(path: Path) -> list[dict]:
 # the file and how it is read
 # ------------------------------------------------------------------------------------------------
 
-def test_public_file_is_the_unmodified_benchmark(cr):
+def _readme_size_and_digest(path: Path) -> tuple[int, str]:
+    """The size [bytes] and SHA-256 the folder's README records in the section of ``path``
+    (the section that opens with the file's name)."""
     readme = (PUBLIC / "README.md").read_text(encoding="utf-8")
-    (digest,) = re.findall(r"`([0-9a-f]{64})`", readme)
-    assert hashlib.sha256(US101.read_bytes()).hexdigest() == digest
+    (section,) = [s for s in re.split(r"^# ", readme, flags=re.M) if f"\n`{path.name}` is " in s]
+    ((size, digest),) = re.findall(r"\| size, SHA-256 \| (\d+) bytes, `([0-9a-f]{64})` \|", section)
+    return int(size), digest
+
+
+@pytest.mark.parametrize("path", [US101, ZAM], ids=lambda p: p.stem)
+def test_public_files_are_the_unmodified_originals(path):
+    size, digest = _readme_size_and_digest(path)
+    data = path.read_bytes()
+    assert len(data) == size and hashlib.sha256(data).hexdigest() == digest
+
+
+def test_us101_is_the_benchmark(cr):
     head = US101.read_text(encoding="utf-8")[:600]
     assert 'benchmarkID="USA_US101-1_1_T-1"' in head and 'commonRoadVersion="2020a"' in head
     scenario, pp = cr
