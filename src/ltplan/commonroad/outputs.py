@@ -8,7 +8,8 @@ For a run labelled ``LABEL`` in ``out_dir``:
   scenario's clock: ``time_step * dt``);
 - ``LABEL_commonroad.png``: the rendered scenario with the driven path (:mod:`.render`);
 - the returned dict (for the run summary, key ``commonroad``): the files, the importer's notes
-  and warnings, and the verdicts of :func:`.check.checker_verdicts`.
+  and warnings (plus one, also logged, when the checker's off-road verdict is unavailable), and
+  the verdicts of :func:`.check.checker_verdicts`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import csv
 from pathlib import Path
 
 from .check import checker_verdicts
+from .reader import log
 from .writer import solution_trajectory, write_solution
 
 
@@ -45,4 +47,9 @@ def write_outputs(log, scenario, out_dir, label: str, render: bool = True) -> di
 
         files["picture"] = str(render_run(log, scenario, out_dir / f"{label}_commonroad.png"))
     verdicts = checker_verdicts(log, scenario)
-    return {"files": files, "notes": problem.notes, "warnings": list(problem.warnings), **verdicts}
+    warnings = list(problem.warnings)
+    boundary = verdicts["drivability_checker"]["road_boundary"]
+    if verdicts["drivability_checker"]["off_road"] is None:
+        warnings.append(f"the drivability checker's off-road verdict is {boundary}")
+        log.warning("%s: %s", problem.path, warnings[-1])
+    return {"files": files, "notes": problem.notes, "warnings": warnings, **verdicts}

@@ -41,7 +41,8 @@ problem, an initial position on no lanelet, a goal that needs a turn or an oppos
 lane, an intersection on the route, an initial speed below the planner's minimum. Warned about
 (logger ``ltplan.commonroad``) and left out: set-based predictions, obstacles far from the route;
 warned about and kept: a crosswalk lanelet on or beside the route, a fork on the route (the
-branch towards the goal, else the straightest, is taken).
+branch towards the goal, else the straightest, is taken), a lanelet direction flag that the
+centre lines contradict (:mod:`.adjacency`: corrected for the checker's road boundary only).
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ from ..problem import V_MIN_NLP_MPS
 from ..road import SplineRoad
 from ..scenario import Scenario
 from ..vehicle import load_vehicle
+from .adjacency import adjacency_contradictions, repair_warning
+from .check import boundary_timeout_s
 
 log = logging.getLogger("ltplan.commonroad")
 
@@ -168,6 +171,10 @@ def read_scenario(path, vehicle_id: int | None = None, planning_problem_id: int 
     if vid not in VEHICLE_PRESETS:
         raise _err(src, "vehicle_id", f"CommonRoad vehicle id must be one of {sorted(VEHICLE_PRESETS)}")
     net = cr.lanelet_network
+    contradicted = adjacency_contradictions(net)
+    if contradicted:  # the checker's road boundary is built from a corrected copy (.check)
+        _warn(warnings, src, repair_warning(contradicted))
+    boundary_timeout_s()  # a bad time limit is reported before the run, not after it
     dt = float(cr.dt)
     init = pp.initial_state
     t0 = int(init.time_step)
