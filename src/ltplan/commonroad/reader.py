@@ -24,8 +24,11 @@ What is read, and how:
   the reference path's Frenet frame; absent once the prediction ends). Filter rule: an obstacle
   is kept if at some sample its centre projects within the reference path's length (plus
   :data:`FILTER_MARGIN_M` either end) and within :data:`FILTER_MARGIN_M` of the road edges;
-  every obstacle left out is named in a warning. Shapes: a rectangle as it is, a circle as its
-  enclosing square, a polygon or shape group as its bounding box along the path.
+  every obstacle left out is named in a warning. Shapes: a static obstacle as the bounding box,
+  in the path's Frenet frame, of its occupancy (the shape turned by its orientation and moved
+  to its position: a parked car at an angle to the lane is as wide as it covers); a dynamic
+  one's rectangle as it is (its heading is kept per sample), a circle as its enclosing square,
+  a polygon or shape group as its bounding box along the path.
 - **Planning problem**: the initial state (position, orientation, velocity, time step) is the
   ego's start (straight ahead along the path; an orientation off the path by more than
   :data:`MAX_START_HEADING_RAD` is warned about). The goal region (position, time interval,
@@ -501,6 +504,20 @@ def _size(shape, heading: float) -> tuple[float, float]:
     return float(np.ptp(along)), float(np.ptp(across))
 
 
+def _outline(shape) -> np.ndarray:
+    """Points (rows x, y [m]) whose hull encloses a CommonRoad shape placed in the scenario: a
+    polygon's or rectangle's vertices, a circle's circumscribed 16-gon, a group's union."""
+    pts = []
+    for sh in getattr(shape, "shapes", [shape]):
+        if hasattr(sh, "radius"):
+            a = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+            r = float(sh.radius) / math.cos(math.pi / 16)
+            pts.append(np.asarray(sh.center, float)[:2] + r * np.column_stack([np.cos(a), np.sin(a)]))
+        else:
+            pts.append(np.asarray(sh.vertices, float)[:, :2])
+    return np.vstack(pts)
+
+
 def _obstacles(cr, road, right, left, t0, dt, t_last, src, warnings) -> list:
     out = []
     L = road.length_m
@@ -518,8 +535,9 @@ def _obstacles(cr, road, right, left, t0, dt, t_last, src, warnings) -> list:
         if not near(s0, y0):
             _warn(warnings, src, f"{label} is away from the route and left out")
             continue
-        length, width = _size(ob.obstacle_shape, float(getattr(st, "orientation", 0.0) or 0.0))
-        out.append(Obstacle(label, length, width, s0, y0))
+        fs, fy = (np.asarray(v, float) for v in road.to_frenet(*_outline(ob.occupancy_at_time(st.time_step).shape).T))
+        out.append(Obstacle(label, float(np.ptp(fs)), float(np.ptp(fy)), 0.5 * float(fs.min() + fs.max()),
+                            0.5 * float(fy.min() + fy.max())))
     for ob in cr.dynamic_obstacles:
         label = f"dynamic obstacle {ob.obstacle_id} ({ob.obstacle_type.value})"
         pred = ob.prediction
