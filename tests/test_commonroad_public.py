@@ -37,6 +37,7 @@ import ltplan  # noqa: E402
 from ltplan.cli import main  # noqa: E402
 from ltplan.commonroad.check import checker_verdicts  # noqa: E402
 from ltplan.commonroad.reader import MAX_DEVIATION_M  # noqa: E402
+from ltplan.obstacles import TrajectoryObstacle  # noqa: E402
 from ltplan.simulation import OUTCOME_COMPLETED, OUTCOME_GOAL, OUTCOME_ROAD_END, simulate  # noqa: E402
 
 PUBLIC = Path(__file__).parent / "data" / "commonroad" / "public"
@@ -83,19 +84,25 @@ def independent_verdicts(states: list[dict], cr_scenario, pp, length: float, wid
     for st in states:
         k = int(st["time_step"])
         ego = _rect(st["x"], st["y"], st["heading"], length, width)
-        for ob in cr_scenario.dynamic_obstacles:
-            o = ob.state_at_time(k)
+        parked = [(ob, ob.initial_state) for ob in cr_scenario.static_obstacles]
+        for ob, o in parked + [(ob, ob.state_at_time(k)) for ob in cr_scenario.dynamic_obstacles]:
             if o is None:
                 continue
-            car = _rect(o.position[0], o.position[1], o.orientation, ob.obstacle_shape.length, ob.obstacle_shape.width)
+            shape = ob.obstacle_shape  # rectangles centred on the state's position in these files
+            assert np.allclose(shape.center, 0.0) and shape.orientation == 0.0
+            car = _rect(o.position[0], o.position[1], o.orientation, shape.length, shape.width)
             clearance[ob.obstacle_id] = min(clearance.get(ob.obstacle_id, np.inf), ego.distance(car))
             if ego.intersects(car):
                 first_hit.setdefault(ob.obstacle_id, k)
         if not road.contains(ego):
             off.append(k)
         heading = float(np.arctan2(np.sin(st["heading"]), np.cos(st["heading"])))
-        if (_in(k, goal.time_step) and _in(st["speed"], goal.velocity) and _in(heading, goal.orientation)
-                and goal_area.contains(Point(st["x"], st["y"]))):
+        conditions = [_in(k, goal.time_step), goal_area.contains(Point(st["x"], st["y"]))]
+        if getattr(goal, "velocity", None) is not None:
+            conditions.append(_in(st["speed"], goal.velocity))
+        if getattr(goal, "orientation", None) is not None:
+            conditions.append(_in(heading, goal.orientation))
+        if all(conditions):
             reached.append(k)
     return {"first_hit": first_hit, "off_road_steps": off, "goal_steps": reached, "clearance": clearance}
 
@@ -288,3 +295,232 @@ def test_full_duration_run_passes_through_the_goal_and_outlives_the_recordings(c
     assert not v["drivability_checker"]["off_road"] and not mine["off_road_steps"] and not v["ltplan"]["off_map"]
     assert v["drivability_checker"]["goal_reached"] and v["ltplan"]["goal_reached"] and mine["goal_steps"]
     assert log.rows[-1]["t"] > max(ob.prediction.final_time_step for ob in scenario.dynamic_obstacles) * scenario.dt
+
+
+# ------------------------------------------------------------------------------------------------
+# ZAM_Tutorial-1_2_T-1: a parked car and two moving cars on a straight three-lane road
+# ------------------------------------------------------------------------------------------------
+
+def _opposite_flags_text() -> str:
+    """The tutorial file with lanelets 1 and 2 marked as opposite-direction neighbours (as an
+    older upstream version marks them), although their bounds run the same way."""
+    text = ZAM.read_text(encoding="utf-8")
+    for same in ('<adjacentLeft ref="2" drivingDir="same"/>', '<adjacentRight ref="1" drivingDir="same"/>'):
+        assert text.count(same) == 1
+        text = text.replace(same, same.replace('"same"', '"opposite"'))
+    return text
+
+
+@pytest.fixture(scope="module")
+def zam():
+    """The tutorial file as commonroad-io reads it: (scenario, planning problem)."""
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    scenario, pps = CommonRoadFileReader(str(ZAM)).open()
+    (pp,) = pps.planning_problem_dict.values()
+    return scenario, pp
+
+
+def _goal_along_the_route(scenario, pp) -> bool:
+    """Whether the goal lanelet is the start's lanelet or one of its successors (the reader's
+    route), from the file alone."""
+    net = scenario.lanelet_network
+    (start,) = net.find_lanelet_by_position([pp.initial_state.position])[0]
+    route, todo = set(), [start]
+    while todo:
+        lid = todo.pop()
+        if lid not in route:
+            route.add(lid)
+            todo.extend(net.find_lanelet_by_id(lid).successor)
+    goal = {lid for ids in pp.goal.lanelets_of_goal_position.values() for lid in ids}
+    return bool(goal & route)
+
+
+def test_zam_is_read_with_its_parked_car_and_two_moving_cars(zam, caplog):
+    scenario, pp = zam
+    assert len(scenario.lanelet_network.lanelets) == 3 and pp.planning_problem_id == 100
+    with caplog.at_level(logging.WARNING, logger="ltplan.commonroad"):
+        sc = ltplan.load_scenario(str(ZAM))
+    assert not [r for r in caplog.records if r.name == "ltplan.commonroad"]  # nothing left out, no flag repaired
+    static = [o for o in sc.obstacles if not isinstance(o, TrajectoryObstacle)]
+    moving = [o for o in sc.obstacles if isinstance(o, TrajectoryObstacle)]
+    assert len(static) == len(scenario.static_obstacles) == 1
+    assert len(moving) == len(scenario.dynamic_obstacles) == 2
+    assert [o.name for o in static] == [f"static obstacle {ob.obstacle_id} ({ob.obstacle_type.value})"
+                                        for ob in scenario.static_obstacles]
+    assert [o.name for o in moving] == [f"dynamic obstacle {ob.obstacle_id} ({ob.obstacle_type.value})"
+                                        for ob in scenario.dynamic_obstacles]
+    for ob, mine in zip([*scenario.static_obstacles, *scenario.dynamic_obstacles], [*static, *moving]):
+        x, y, _ = sc.road.to_cartesian(mine.s0_m, mine.y0_m, 0.0)
+        assert np.hypot(x - ob.initial_state.position[0], y - ob.initial_state.position[1]) < 1e-3
+    # the parked car stands at 0.02 rad to the (straight, x-aligned) lane: ltplan's box covers
+    # its turned rectangle, no more (shapely's bounds of the turned rectangle)
+    (parked,) = scenario.static_obstacles
+    st, shape = parked.initial_state, parked.obstacle_shape
+    xmin, ymin, xmax, ymax = _rect(*st.position, st.orientation, shape.length, shape.width).bounds
+    assert static[0].length_m == pytest.approx(xmax - xmin, abs=1e-6)
+    assert static[0].width_m == pytest.approx(ymax - ymin, abs=1e-6) and static[0].width_m > shape.width + 0.08
+    # the moving cars disappear when their recordings end
+    for ob, mine in zip(scenario.dynamic_obstacles, moving):
+        last = ob.prediction.final_time_step * scenario.dt
+        assert mine.at(last).present and not mine.at(last + scenario.dt).present
+    # three 3.5 m lanes, the ego in the rightmost; the goal is its own lanelet
+    assert sc.y_right_edge_m == pytest.approx(-1.75, abs=1e-6) and sc.y_left_edge_m == pytest.approx(8.75, abs=1e-6)
+    assert sc.goal.notes["route_lanelets"] == [1] and sc.y_ref_m == 0.0
+    assert sc.duration_s == pytest.approx((pp.goal.state_list[0].time_step.end + 1) * scenario.dt)
+
+
+def test_ltplan_run_drives_the_zam_tutorial_past_the_parked_car_to_the_goal(zam, tmp_path, capsys):
+    """``ltplan run ZAM_Tutorial-1_2_T-1.xml`` with the default (double-track) planner: the
+    checker's collision and goal verdicts are ltplan's and the independent check's."""
+    scenario, pp = zam
+    assert main(["run", str(ZAM), "--out", str(tmp_path), "--no-plots"]) == 0
+    printed = capsys.readouterr().out
+    (summary_path,) = tmp_path.glob("*_summary.json")
+    summary = json.loads(summary_path.read_text())
+    verdict = summary["commonroad"]
+    cr_v = verdict["drivability_checker"]
+    (traj_csv,) = tmp_path.glob("*_commonroad.csv")
+    states = _csv_states(traj_csv)
+    veh = ltplan.load_scenario(str(ZAM)).vehicle
+    mine = independent_verdicts(states, scenario, pp, veh.length_m, veh.width_m)
+    assert verdict["warnings"] == [] and verdict["agree"]
+    assert cr_v["collision"] is verdict["ltplan"]["collision"] is bool(mine["first_hit"]) is False
+    assert cr_v["off_road"] is bool(mine["off_road_steps"]) is verdict["ltplan"]["off_map"] is False
+    assert cr_v["road_boundary"].startswith("built") and cr_v["adjacency_repaired"] == []
+    along = _goal_along_the_route(scenario, pp)
+    assert along  # this file's goal is the start's own lanelet
+    assert summary["outcome"] == (OUTCOME_GOAL if along else summary["outcome"])
+    assert cr_v["goal_reached"] is verdict["ltplan"]["goal_reached"] is bool(mine["goal_steps"]) is along
+    assert "outcome: goal reached" in printed
+    assert mine["goal_steps"] == [states[-1]["time_step"]] == [pp.goal.state_list[0].time_step.start]
+    # clearances: ltplan's (continuous time, the parked car's box, up to the end of the last
+    # step: one step past the last logged state) against the rectangles' distances at the logged
+    # states: never larger, and smaller by at most what the relative speed covers in one step
+    v_ego = np.array([st["speed"] for st in states])
+    bounds = [(ob, 0.0) for ob in scenario.static_obstacles]  # passed sideways: a constant lateral gap
+    for ob in scenario.dynamic_obstacles:
+        v_ob = np.array([st.velocity for st in [ob.initial_state, *ob.prediction.trajectory.state_list]])
+        bounds.append((ob, max(v_ego.max() - v_ob.min(), v_ob.max() - v_ego.min()) * scenario.dt))
+    for (ob, slack), theirs in zip(bounds, summary["min_clearance_m"]):
+        assert mine["clearance"][ob.obstacle_id] - slack - 0.02 <= theirs <= mine["clearance"][ob.obstacle_id] + 0.02
+
+
+def test_contradicted_direction_flags_are_found_and_repaired_in_a_copy(tmp_path):
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    from ltplan.commonroad.adjacency import adjacency_contradictions, repaired_copy, repair_warning
+
+    path = tmp_path / "opposite.xml"
+    path.write_text(_opposite_flags_text(), encoding="utf-8")
+    scenario, _ = CommonRoadFileReader(str(path)).open()
+    found = adjacency_contradictions(scenario.lanelet_network)
+    assert {(c.lanelet_id, c.side, c.neighbour_id, c.marked_same) for c in found} == {(1, "left", 2, False),
+                                                                                     (2, "right", 1, False)}
+    assert all(c.mean_cosine == pytest.approx(1.0) for c in found)
+    line = repair_warning(found)
+    assert "\n" not in line and "lanelet 1's left neighbour 2" in line and "lanelet 2's right neighbour 1" in line
+    fixed = repaired_copy(scenario, found)
+    assert fixed is not scenario and adjacency_contradictions(fixed.lanelet_network) == []
+    assert fixed.lanelet_network.find_lanelet_by_id(1).adj_left_same_direction is True
+    assert scenario.lanelet_network.find_lanelet_by_id(1).adj_left_same_direction is False  # original kept
+    # the shipped file, US 101 and an exported genuine opposite lane are left alone
+    for clean in (ZAM, US101):
+        sc, _ = CommonRoadFileReader(str(clean)).open()
+        assert adjacency_contradictions(sc.lanelet_network) == [] and repaired_copy(sc) is sc
+    from ltplan.commonroad import export_scenario
+
+    exported = export_scenario(ltplan.load_scenario("paper"), tmp_path / "paper.xml", left_direction="opposite")
+    sc, _ = CommonRoadFileReader(str(exported)).open()
+    assert adjacency_contradictions(sc.lanelet_network) == []
+    ego_lane = next(ll for ll in sc.lanelet_network.lanelets if ll.adj_left is not None and ll.adj_right is None)
+    ego_lane.adj_left_same_direction = True  # now wrongly "same"
+    (c,) = [c for c in adjacency_contradictions(sc.lanelet_network) if c.lanelet_id == ego_lane.lanelet_id]
+    assert c.marked_same and c.mean_cosine == pytest.approx(-1.0)
+
+
+def test_ltplan_run_repairs_contradicted_flags_and_says_so(tmp_path):
+    """With the flags that made the checker's road boundary run without end, ``ltplan run``
+    finishes: one warning line (stderr and summary) names the repaired flags; the verdicts are
+    those of the unmodified file."""
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "ZAM_opposite.xml"
+    path.write_text(_opposite_flags_text(), encoding="utf-8")
+    src = Path(ltplan.__file__).resolve().parents[1]  # the ltplan under test, in a fresh interpreter
+    res = subprocess.run([sys.executable, "-m", "ltplan.cli", "run", str(path), "--out", str(tmp_path / "out"),
+                          "--no-plots", "--planner", "particle"], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(src)})
+    assert res.returncode == 0, res.stderr[-2000:]
+    err = res.stderr
+    (summary_path,) = (tmp_path / "out").glob("*_summary.json")
+    verdict = json.loads(summary_path.read_text())["commonroad"]
+    (line,) = [w for w in verdict["warnings"] if "direction flags" in w]
+    assert "lanelet 1's left neighbour 2 is marked opposite-direction" in line and line in err
+    cr_v = verdict["drivability_checker"]
+    assert len(cr_v["adjacency_repaired"]) == 2 and cr_v["road_boundary"].startswith("built")
+    assert cr_v["off_road"] is False and cr_v["collision"] is False and cr_v["goal_reached"] is True
+
+
+def test_the_time_limit_ends_a_road_boundary_construction_that_does_not_return(tmp_path):
+    import multiprocessing
+    import time
+
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    from ltplan.commonroad.check import off_road_within
+
+    path = tmp_path / "opposite.xml"
+    path.write_text(_opposite_flags_text(), encoding="utf-8")
+    scenario, _ = CommonRoadFileReader(str(path)).open()  # not repaired: the construction does not end
+    t0 = time.perf_counter()
+    off, note = off_road_within(scenario, np.array([[15.0, 0.0, 0.0]]), 4.5, 1.8, timeout_s=1.0)
+    assert off is None and note == "unavailable: road boundary construction exceeded 1 s"
+    assert time.perf_counter() - t0 < 5.0 and multiprocessing.active_children() == []
+
+
+def test_past_the_time_limit_the_off_road_verdict_is_unavailable_and_the_run_still_ends(tmp_path, monkeypatch,
+                                                                                        caplog):
+    import time
+
+    from ltplan.commonroad import check
+
+    monkeypatch.setattr(check, "_off_road_indices", lambda *args: time.sleep(60))  # a construction that hangs
+    monkeypatch.setenv(check.TIMEOUT_ENV, "0.5")
+    with caplog.at_level(logging.WARNING, logger="ltplan.commonroad"):  # (stderr outside pytest)
+        assert main(["run", str(ZAM), "--out", str(tmp_path), "--no-plots", "--planner", "particle"]) == 0
+    logged = [r.getMessage() for r in caplog.records if r.name == "ltplan.commonroad"]
+    summary = json.loads(next(tmp_path.glob("*_summary.json")).read_text())
+    cr_v = summary["commonroad"]["drivability_checker"]
+    assert cr_v["off_road"] is None and cr_v["road_boundary"] == "unavailable: road boundary construction exceeded 0.5 s"
+    assert cr_v["collision"] is False and cr_v["goal_reached"] is True and summary["outcome"] == OUTCOME_GOAL
+    line = "the drivability checker's off-road verdict is unavailable: road boundary construction exceeded 0.5 s"
+    assert line in summary["commonroad"]["warnings"] and logged == [f"{ZAM}: {line}"]
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "soon", "inf"])
+def test_a_bad_time_limit_is_one_clear_message(value, tmp_path, monkeypatch, capsys):
+    from ltplan.commonroad.check import TIMEOUT_ENV
+
+    monkeypatch.setenv(TIMEOUT_ENV, value)
+    assert main(["run", str(ZAM), "--out", str(tmp_path), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and TIMEOUT_ENV in err and "must be a number of seconds > 0" in err
+    assert not list(tmp_path.glob("*_summary.json"))  # refused before the run
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args", [["--planner", "particle"], ["--planner", "kinematic"], ["--plant", "8dof"]])
+def test_every_planner_and_the_closed_loop_drive_the_zam_tutorial(zam, args, tmp_path):
+    scenario, pp = zam
+    assert main(["run", str(ZAM), "--out", str(tmp_path), "--no-plots", *args]) == 0
+    summary = json.loads(next(tmp_path.glob("*_summary.json")).read_text())
+    veh = ltplan.load_scenario(str(ZAM)).vehicle
+    mine = independent_verdicts(_csv_states(next(tmp_path.glob("*_commonroad.csv"))), scenario, pp,
+                                veh.length_m, veh.width_m)
+    cr_v = summary["commonroad"]["drivability_checker"]
+    assert cr_v["collision"] is summary["commonroad"]["ltplan"]["collision"] is bool(mine["first_hit"]) is False
+    assert cr_v["off_road"] is bool(mine["off_road_steps"]) is False
+    assert summary["outcome"] == OUTCOME_GOAL and cr_v["goal_reached"] and mine["goal_steps"]

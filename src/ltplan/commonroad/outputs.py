@@ -18,7 +18,7 @@ import csv
 from pathlib import Path
 
 from .check import checker_verdicts
-from .reader import log
+from .reader import log as logger
 from .writer import solution_trajectory, write_solution
 
 
@@ -51,5 +51,5 @@ def write_outputs(log, scenario, out_dir, label: str, render: bool = True) -> di
     boundary = verdicts["drivability_checker"]["road_boundary"]
     if verdicts["drivability_checker"]["off_road"] is None:
         warnings.append(f"the drivability checker's off-road verdict is {boundary}")
-        log.warning("%s: %s", problem.path, warnings[-1])
+        logger.warning("%s: %s", problem.path, warnings[-1])
     return {"files": files, "notes": problem.notes, "warnings": warnings, **verdicts}
