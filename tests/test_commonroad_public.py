@@ -406,6 +406,33 @@ def test_ltplan_run_drives_the_zam_tutorial_past_the_parked_car_to_the_goal(zam,
         assert mine["clearance"][ob.obstacle_id] - slack - 0.02 <= theirs <= mine["clearance"][ob.obstacle_id] + 0.02
 
 
+def test_sent_into_the_parked_cars_lane_the_planner_keeps_clear_and_a_blind_one_hits_it(zam):
+    """Reference lane = the parked car's lane: the planner passes the car before it moves over;
+    told there are no obstacles it drives into the car, at the time step the independent check
+    names, and only the checker (judging the real scenario) sees it."""
+    scenario, pp = zam
+    sc = ltplan.load_scenario(str(ZAM))
+    (parked,) = scenario.static_obstacles
+    _, y_parked = (float(v) for v in sc.road.to_frenet(*parked.initial_state.position))
+    lane = dataclasses.replace(sc, y_ref_m=y_parked, goal=None)
+    log = simulate(lane)
+    v = checker_verdicts(log, sc)
+    mine = independent_verdicts(_log_states(log, scenario.dt), scenario, pp, sc.vehicle.length_m, sc.vehicle.width_m)
+    assert log.outcome == OUTCOME_COMPLETED and not log.collided
+    assert v["drivability_checker"]["collision"] is v["ltplan"]["collision"] is bool(mine["first_hit"]) is False
+    assert not v["drivability_checker"]["off_road"] and not mine["off_road_steps"]
+    assert 0.0 < mine["clearance"][parked.obstacle_id] < 1.0  # it passed close by
+    assert log.rows[-1]["y_e"] == pytest.approx(y_parked, abs=0.3)  # and then took the lane
+    blind = dataclasses.replace(lane, obstacles=(), planner=dataclasses.replace(sc.planner, model="particle",
+                                                                                max_obstacles=0))
+    log = simulate(blind)
+    v = checker_verdicts(log, sc)
+    mine = independent_verdicts(_log_states(log, scenario.dt), scenario, pp, sc.vehicle.length_m, sc.vehicle.width_m)
+    assert set(mine["first_hit"]) == {parked.obstacle_id} and v["drivability_checker"]["collision"]
+    assert v["drivability_checker"]["first_collision_time_s"] == pytest.approx(
+        mine["first_hit"][parked.obstacle_id] * scenario.dt)
+
+
 def test_contradicted_direction_flags_are_found_and_repaired_in_a_copy(tmp_path):
     from commonroad.common.file_reader import CommonRoadFileReader
 
