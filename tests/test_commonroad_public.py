@@ -521,7 +521,8 @@ def test_past_the_time_limit_the_off_road_verdict_is_unavailable_and_the_run_sti
     logged = [r.getMessage() for r in caplog.records if r.name == "ltplan.commonroad"]
     summary = json.loads(next(tmp_path.glob("*_summary.json")).read_text())
     cr_v = summary["commonroad"]["drivability_checker"]
-    assert cr_v["off_road"] is None and cr_v["road_boundary"] == "unavailable: road boundary construction exceeded 0.5 s"
+    assert cr_v["off_road"] is None
+    assert cr_v["road_boundary"] == "unavailable: road boundary construction exceeded 0.5 s"
     assert cr_v["collision"] is False and cr_v["goal_reached"] is True and summary["outcome"] == OUTCOME_GOAL
     line = "the drivability checker's off-road verdict is unavailable: road boundary construction exceeded 0.5 s"
     assert line in summary["commonroad"]["warnings"] and logged == [f"{ZAM}: {line}"]
