@@ -509,7 +509,7 @@ def test_the_time_limit_ends_a_road_boundary_construction_that_does_not_return(t
 
 
 def test_past_the_time_limit_the_off_road_verdict_is_unavailable_and_the_run_still_ends(tmp_path, monkeypatch,
-                                                                                        caplog):
+                                                                                        caplog, capsys):
     import time
 
     from ltplan.commonroad import check
@@ -526,6 +526,7 @@ def test_past_the_time_limit_the_off_road_verdict_is_unavailable_and_the_run_sti
     assert cr_v["collision"] is False and cr_v["goal_reached"] is True and summary["outcome"] == OUTCOME_GOAL
     line = "the drivability checker's off-road verdict is unavailable: road boundary construction exceeded 0.5 s"
     assert line in summary["commonroad"]["warnings"] and logged == [f"{ZAM}: {line}"]
+    assert "CommonRoad drivability checker: collision no, off road unavailable, goal reached yes" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("value", ["0", "-3", "soon", "inf"])

@@ -157,8 +157,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     cr = sm.get("commonroad")
     if cr:
         d = cr["drivability_checker"]
+        off_road = "unavailable" if d["off_road"] is None else ("YES" if d["off_road"] else "no")
         print(f"  CommonRoad drivability checker: collision {'YES' if d['collision'] else 'no'}, off road "
-              f"{'YES' if d['off_road'] else 'no'}, goal reached {'yes' if d['goal_reached'] else 'NO'}; "
+              f"{off_road}, goal reached {'yes' if d['goal_reached'] else 'NO'}; "
               f"agrees with ltplan's collision check: {'yes' if cr['agree'] else 'NO'}")
         if cr["ltplan"]["off_map"]:
             print(f"  ltplan: the ego leaves the scenario's lanelets at t = {cr['ltplan']['first_off_map_time_s']:g} s "
