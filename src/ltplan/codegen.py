@@ -182,10 +182,22 @@ def compile_solver(solver: ca.Function, name: str, progress: Progress | None = N
     return _compile(lambda filename: solver.generate_dependencies(filename), name, progress)
 
 
-def compile_library(function: ca.Function, name: str, progress: Progress | None = None) -> CompiledLibrary:
+def compile_library(function: ca.Function, name: str, progress: Progress | None = None,
+                    compile_flags: tuple[str, ...] = (), link_flags: tuple[str, ...] = (),
+                    patch: Callable[[str], str] | None = None) -> CompiledLibrary:
     """Generate C for a plain CasADi ``function`` and compile it (load with
-    ``ca.external(function.name(), str(lib.path))``). ``progress`` and errors as :func:`compile_solver`."""
-    return _compile(lambda filename: function.generate(filename), name, progress)
+    ``ca.external(function.name(), str(lib.path))``). ``progress`` and errors as :func:`compile_solver`.
+
+    ``compile_flags`` (e.g. ``-I`` directories) go before the source, ``link_flags`` (``-L``,
+    ``-l``, rpath) after it; both are part of the cache key. ``patch``: applied to the generated
+    source before it is hashed and compiled (it may raise :class:`CompileError`)."""
+    def generate(filename: str) -> None:
+        function.generate(filename)
+        if patch is not None:
+            path = Path(filename)
+            path.write_text(patch(path.read_text(encoding="utf-8")), encoding="utf-8")
+
+    return _compile(generate, name, progress, tuple(compile_flags), tuple(link_flags))
 
 
 # -- internals ---------------------------------------------------------------------------------
@@ -272,7 +284,8 @@ def _first_errors(stderr: str, max_lines: int = 6) -> str:
 _GENERATE_LOCK = threading.Lock()
 
 
-def _compile(generate, name: str, progress: Progress | None) -> CompiledLibrary:
+def _compile(generate, name: str, progress: Progress | None, compile_flags: tuple[str, ...] = (),
+             link_flags: tuple[str, ...] = ()) -> CompiledLibrary:
     cc = _compiler()
     report = _reporter(progress)
     try:
@@ -293,7 +306,8 @@ def _compile(generate, name: str, progress: Progress | None) -> CompiledLibrary:
         text = src.read_bytes()
         source_kb = len(text) // 1024
         key = _flags_key(cc)
-        digest = hashlib.sha256(text + key.encode()).hexdigest()[:20]
+        extra = " ".join(compile_flags + link_flags)
+        digest = hashlib.sha256(text + key.encode() + (f" {extra}".encode() if extra else b"")).hexdigest()[:20]
         try:
             root = cache_dir()
         except OSError as exc:
@@ -309,7 +323,7 @@ def _compile(generate, name: str, progress: Progress | None) -> CompiledLibrary:
         partial = target.with_suffix(f".{os.getpid()}.tmp")
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run([*argv0, *CFLAGS, str(src), "-o", str(partial)],
+            proc = subprocess.run([*argv0, *CFLAGS, *compile_flags, str(src), "-o", str(partial), *link_flags],
                                   capture_output=True, text=True, errors="replace")
         except FileNotFoundError:
             raise CompileError(name, cc, f"compiler {argv0[0]!r} not found; install gcc or set CC "

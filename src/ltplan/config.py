@@ -171,6 +171,10 @@ class SolverOptions:
         (the stage-wise QP with its structure, cold steps by the ``sqp`` back end) or one of
         ``osqp``, ``qpoases``, ``qrqp``, ``proxqp``, ``daqp`` (the QP of the problem's own layout,
         cold steps by IPOPT). The ``sqp`` back end always uses HPIPM.
+    fused_step: with ``codegen``, the ``sqp`` back end and the HPIPM real-time iteration run each
+        SQP iteration as one compiled C function (linearisation and HPIPM together,
+        :mod:`ltplan.solvers.fused`); ``False``, or no C build possible: the linearisation and
+        CasADi's QP call separately.
     """
 
     solver: str = "ipopt"
@@ -181,6 +185,7 @@ class SolverOptions:
     warm_start: bool = True
     qp_solver: str = "osqp"
     time_budget_s: float | None = None
+    fused_step: bool = True
 
     def budget_s(self, ts_s: float) -> float:
         """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:

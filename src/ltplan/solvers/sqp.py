@@ -124,6 +124,12 @@ class StagewiseNlp:
                           ["w", "p", "lam_g"], ["H", "grad", "g", "J_g", "f", "grad_lag"])
         fg = ca.Function(f"{prefix}merit", [w, p], [f, g], ["w", "p"], ["f", "g"])
         self.hess_sparsity, self.jac_sparsity = lin.sparsity_out(0), lin.sparsity_out(3)
+        #: the uncompiled SX functions (the fused step, :mod:`.fused`, inlines them); ``trial_sx``:
+        #: cost, constraints and the Lagrangian gradient (one reverse sweep) at a point
+        self.linearise_sx, self.merit_sx = lin, fg
+        self.trial_sx = ca.Function(f"{prefix}trial", [w, p, lam_g], [f, g, ca.gradient(f + ca.dot(lam_g, g), w)],
+                                    ["w", "p", "lam_g"], ["f", "g", "grad_lag"])
+        self.prefix = prefix
         self.compiled = []
         if codegen:
             libs = [compile_library(fn, library_name(f"{prefix}{fn.name()[len(prefix):]}_", prob)) for fn in (lin, fg)]
@@ -212,6 +218,13 @@ class SqpBackend:
         opts = {**HPIPM_OPTIONS, "N": problem.N, "nx": self.nlp.nx_stages, "nu": self.nlp.nu_stages,
                 "ng": self.nlp.ng, "error_on_fail": False, "print_problem": False, "print_time": False}
         self.qp = ca.conic(f"{prefix}qp", "hpipm", sp, opts)
+        #: the fused step (:mod:`.fused`): one compiled C call per SQP iteration, or None
+        self.fused = None
+        if options.codegen and options.fused_step:
+            from .fused import build_fused
+
+            self.fused = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}step", trial=True,
+                                     lib_name=library_name(f"{prefix}step_", problem))
         self.last_stats: dict = {}
         #: the step's hard time budget [s] (:meth:`SolverOptions.budget_s`), checked before each QP
         self.budget_s = options.budget_s(problem.config.ts_s)
@@ -231,8 +244,89 @@ class SqpBackend:
         s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
         return float(np.abs(grad_lag + lam_x).max()) / s_d, self.nlp.violation(g, w, lbx, ubx)[0]
 
+    def _line_search(self, p, w, d, f0, g0, f1, g1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu):
+        """The l1-merit backtracking line search of a step ``d`` whose full-step cost and
+        constraints are ``f1``, ``g1``; returns (step length, penalty, merit time [s])."""
+        nlp = self.nlp
+        mu = max(mu, 1.1 * max(np.abs(lam_qp_g).max(initial=0.0), np.abs(lam_qp_x).max(initial=0.0)))
+        _, v1 = nlp.violation(g0, w, lbx, ubx)
+        phi0, slope = f0 + mu * v1, float(grad @ d) - mu * v1
+        noise = MERIT_NOISE * max(1.0, abs(phi0))  # rounding in f and g near the solution
+        if f1 + mu * nlp.violation(g1, w + d, lbx, ubx)[1] <= phi0 + ARMIJO * slope + noise:
+            return 1.0, mu, 0.0
+        alpha, t_merit = 1.0, 0.0
+        while alpha > ALPHA_MIN:
+            alpha *= BACKTRACK
+            t0 = time.perf_counter()
+            fa, ga = nlp.merit(w + alpha * d, p)
+            t_merit += time.perf_counter() - t0
+            if float(fa) + mu * nlp.violation(np.asarray(ga).ravel(), w + alpha * d, lbx, ubx)[1] \
+                    <= phi0 + ARMIJO * alpha * slope + noise:
+                return alpha, mu, t_merit
+        return ALPHA_MIN, mu, t_merit  # the smallest step anyway (no restoration phase)
+
+    def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
+        """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
+        opt, fs = self.options, self.fused
+        inp = fs.inputs
+        inp["p"][:], inp["lbx"][:], inp["ubx"][:] = p, lbx, ubx
+        max_iter = 1 if rti else opt.max_iter
+        t_call = t_merit = 0.0
+        qp_iters, qp_status, qp_failures, status, success = 0, "", 0, "failed", False
+        mu, it, cost = 0.0, 0, None
+        checked = False  # the KKT test of the current point was done (after an accepted full step)
+        while True:
+            if it >= max_iter:
+                status = "rti" if rti else "max iterations"
+                break
+            if time.perf_counter() - t_start > self.budget_s:  # the step's hard time budget
+                status = f"time budget {self.budget_s * 1e3:.0f} ms exceeded"
+                break
+            inp["w"][:], inp["lam_g"][:] = w, lam_g
+            t0 = time.perf_counter()
+            out = fs()
+            t_call += time.perf_counter() - t0
+            f0, g0 = float(out["f"][0]), out["g"]
+            if not rti and it > 0 and not checked:  # after a damped step: the KKT test here
+                dual_inf, primal_inf = self._kkt(out["grad_lag"], lam_x, lam_g, g0, w, lbx, ubx)
+                if dual_inf <= opt.tol and primal_inf <= opt.tol:
+                    success, status, cost = True, "converged", f0
+                    break
+            qp_iters += fs.qp_iterations
+            qp_status = str(fs.qp_status)
+            qp_ok = fs.qp_ok
+            qp_failures += 0 if qp_ok else 1
+            d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
+            if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))):
+                status = f"QP failed (HPIPM status {qp_status})"
+                break
+            if rti:  # one full step
+                w, lam_x, lam_g = w + d, lqx, lqg
+                it, success, cost = 1, qp_ok, float(out["f1"][0])
+                status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
+                break
+            alpha, mu, tm = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), out["g1"], out["grad"],
+                                              lqx, lqg, lbx, ubx, mu)
+            t_merit += tm
+            it += 1
+            if alpha == 1.0:
+                w, lam_x, lam_g = w + d, lqx, lqg
+                dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx)
+                checked = True
+                cost = float(out["f1"][0])
+                if dual_inf <= opt.tol and primal_inf <= opt.tol:
+                    success, status = True, "converged"
+                    break
+            else:
+                w = w + alpha * d
+                lam_x, lam_g = lam_x + alpha * (lqx - lam_x), lam_g + alpha * (lqg - lam_g)
+                checked, cost = False, None
+        stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
+                 "t_wall_sqp_fused": t_call, "t_wall_sqp_merit": t_merit, "fused": True}
+        return w, lam_x, lam_g, success, status, it, cost, stats
+
     def solve(self, p, guess_states, guess_inputs, bounds, duals=None) -> tuple[Plan, Raw]:
-        nlp, opt = self.nlp, self.options
+        nlp = self.nlp
         t_start = time.perf_counter()
         p = np.asarray(p, dtype=float)
         lbx, ubx = nlp.convert_bounds(bounds)
@@ -242,6 +336,26 @@ class SqpBackend:
         else:
             lam_x, lam_g = np.asarray(duals[0], dtype=float), np.asarray(duals[1], dtype=float)
         rti = self.one_iteration and duals is not None
+        if self.fused is not None:
+            w, lam_x, lam_g, success, status, it, cost, stats = self._solve_fused(p, w, lam_x, lam_g, lbx, ubx, rti, t_start)
+        else:
+            w, lam_x, lam_g, success, status, it, cost, stats = self._solve_separate(p, w, lam_x, lam_g, lbx, ubx, rti,
+                                                                                     t_start)
+        x_init = self.problem.split_parameters(p)[0]
+        states, inputs = nlp.unpack(w, x_init)
+        success = success and bool(np.all(np.isfinite(w)))
+        elapsed = time.perf_counter() - t_start
+        # the iterate's cost (after the timer when the step did not compute it)
+        cost = float(self.nlp.merit(w, p)[0]) if cost is None else cost
+        self.last_stats = {**stats, "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name}
+        plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
+                    iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
+        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
+        return plan, raw
+
+    def _solve_separate(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
+        """The SQP iterations through the compiled linearisation and CasADi's QP call."""
+        nlp, opt = self.nlp, self.options
         max_iter = 1 if rti else opt.max_iter
         t_lin = t_qp = t_merit = 0.0
         qp_iters, qp_status, status, qp_failures = 0, "", "failed", 0
@@ -318,16 +432,7 @@ class SqpBackend:
                 out = self.nlp.linearise(w, p, lam_g)
                 t_lin += time.perf_counter() - t0
             it += 1
-        x_init = self.problem.split_parameters(p)[0]
-        states, inputs = nlp.unpack(w, x_init)
-        success = success and bool(np.all(np.isfinite(w)))
-        elapsed = time.perf_counter() - t_start
-        # the iterate's cost (after the timer: an RTI step does not need it)
-        cost = float(out[4]) if out is not None else float(self.nlp.merit(w, p)[0])
-        self.last_stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
-                           "t_wall_sqp_linearise": t_lin, "t_wall_sqp_qp": t_qp, "t_wall_sqp_merit": t_merit,
-                           "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name}
-        plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
-                    iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
-        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
-        return plan, raw
+        cost = float(out[4]) if out is not None else None
+        stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
+                 "t_wall_sqp_linearise": t_lin, "t_wall_sqp_qp": t_qp, "t_wall_sqp_merit": t_merit, "fused": False}
+        return w, lam_x, lam_g, success, status, it, cost, stats

@@ -1,0 +1,165 @@
+"""One compiled C function per SQP iteration: the stage-wise linearisation and the HPIPM QP
+solve in a single call, made from Python through ctypes with preallocated float64 buffers.
+
+The function is a CasADi MX graph: the linearisation of :class:`~.sqp.StagewiseNlp` (an SX
+function, inlined into the generated C) feeding CasADi's ``hpipm`` conic node, whose code
+generation calls HPIPM's ``d_ocp_qp`` API directly. With ``trial=True`` it also evaluates the
+cost, the constraints and the Lagrangian gradient (one reverse sweep) at the full step ``w + d``
+with the QP's multipliers, so that a full step that is accepted and converged needs no further
+call. The generated C is compiled by :func:`ltplan.codegen.compile_library` against the headers
+of the CasADi wheel (``<casadi>/include``) and linked with its ``libhpipm`` and ``libblasfeo``;
+it does not need CasADi's runtime.
+
+One edit is made to the generated source: CasADi's HPIPM code returns an error from the whole
+function when HPIPM's status is not 0 (also for "maximum iterations", which can hold an accurate
+solution), so the rest of the graph would not be evaluated. The edit stores HPIPM's status,
+iteration count and residuals in an exported array ``ltplan_qp_info`` instead and lets the
+evaluation go on; the caller judges the QP (:attr:`FusedStep.qp_ok`).
+
+Without a C compiler or without the wheel's headers :func:`build_fused` returns ``None`` and
+says why in one line (logger ``ltplan.solvers``); the caller then uses the separate compiled
+linearisation and CasADi's QP call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import re
+import warnings
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import CompileError, compile_library
+
+log = logging.getLogger("ltplan.solvers")
+
+#: HPIPM's largest residual (stationarity, equality, inequality, complementarity) with which a QP
+#: that stopped at the iteration cap is still used.
+QP_RESIDUAL_OK = 1e-6
+#: The exported status array: status, iterations, residuals (stat, eq, ineq, comp).
+INFO_SIZE = 6
+_STATUS_PATTERN = re.compile(r"if \(d\.return_status!=0\) \{\s*return -?\d+;\s*\}")
+_STATUS_REPLACEMENT = ("ltplan_qp_info[0] = d.return_status; ltplan_qp_info[1] = d.iter_count;\n"
+                       "  ltplan_qp_info[2] = d.res_stat; ltplan_qp_info[3] = d.res_eq;\n"
+                       "  ltplan_qp_info[4] = d.res_ineq; ltplan_qp_info[5] = d.res_comp;")
+
+
+def hpipm_build_flags() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(compile flags, link flags) for C that calls the CasADi wheel's HPIPM and BLASFEO.
+    Raises :class:`CompileError` naming what is missing."""
+    root = Path(ca.__file__).resolve().parent
+    inc = root / "include"
+    for header in ("hpipm_d_ocp_qp_ipm.h", "blasfeo_d_aux_ext_dep.h"):
+        if not (inc / header).is_file():
+            raise CompileError("fused SQP step", "gcc", f"the CasADi package has no {header} in {inc}")
+    for lib in ("libhpipm.so", "libblasfeo.so"):
+        if not (root / lib).exists():
+            raise CompileError("fused SQP step", "gcc", f"the CasADi package has no {lib} in {root}")
+    return (f"-I{inc}",), (f"-L{root}", "-lhpipm", "-lblasfeo", f"-Wl,-rpath,{root}")
+
+
+def _patch_status(source: str) -> str:
+    text, n = _STATUS_PATTERN.subn(_STATUS_REPLACEMENT, source)
+    if n != 1:
+        raise CompileError("fused SQP step", "gcc", f"the generated HPIPM call has {n} status checks, expected 1 "
+                                                    "(CasADi's code generation changed)")
+    return f"double ltplan_qp_info[{INFO_SIZE}];\n" + text
+
+
+def fused_function(nlp, qp_options: dict, name: str, trial: bool) -> ca.Function:
+    """The MX function ``(w, p, lam_g, lbx, ubx) -> (d, lam_x, lam_g_qp, f, g, grad, grad_lag[,
+    f1, g1, grad_lag1])`` of one SQP iteration of ``nlp`` (a :class:`~.sqp.StagewiseNlp`); all in
+    its scaled units, outputs dense."""
+    w, p = ca.MX.sym("w", nlp.n_w), ca.MX.sym("p", nlp.problem.n_p)
+    lam = ca.MX.sym("lam_g", nlp.lbg.size)
+    lbx, ubx = ca.MX.sym("lbx", nlp.n_w), ca.MX.sym("ubx", nlp.n_w)
+    hess, grad, g, j_g, f, grad_lag = nlp.linearise_sx(w, p, lam)
+    qp = ca.conic(f"{name}_qp", "hpipm", {"h": nlp.hess_sparsity, "a": nlp.jac_sparsity},
+                  {**qp_options, "N": nlp.problem.N, "nx": nlp.nx_stages, "nu": nlp.nu_stages, "ng": nlp.ng,
+                   "error_on_fail": False})
+    sol = qp(h=hess, g=grad, a=j_g, lba=ca.DM(nlp.lbg) - g, uba=ca.DM(nlp.ubg) - g, lbx=lbx - w, ubx=ubx - w)
+    outs = [sol["x"], sol["lam_x"], sol["lam_a"], f, g, grad, grad_lag]
+    names = ["d", "lam_x", "lam_g_qp", "f", "g", "grad", "grad_lag"]
+    if trial:
+        f1, g1, gl1 = nlp.trial_sx(w + sol["x"], p, sol["lam_a"])
+        outs += [f1, g1, gl1]
+        names += ["f1", "g1", "grad_lag1"]
+    return ca.Function(name, [w, p, lam, lbx, ubx], [ca.densify(o) for o in outs],
+                       ["w", "p", "lam_g", "lbx", "ubx"], names)
+
+
+class FusedStep:
+    """A compiled :func:`fused_function`, called through ctypes.
+
+    ``inputs[name]`` are the preallocated input buffers (write into them, e.g. with ``[:] =``);
+    :meth:`__call__` evaluates and returns the output buffers by name (views, overwritten by
+    the next call); :attr:`qp_status`, :attr:`qp_iterations`, :attr:`qp_residual` describe the
+    last QP.
+    """
+
+    def __init__(self, function: ca.Function, lib_path: Path):
+        self.function, self.path = function, Path(lib_path)
+        self._lib = lib = ctypes.CDLL(str(lib_path))
+        name = function.name()
+        self._eval = getattr(lib, name)
+        self._eval.restype = ctypes.c_int
+        self._eval.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        sz = [ctypes.c_longlong() for _ in range(4)]
+        work = getattr(lib, f"{name}_work")
+        work.argtypes = [ctypes.POINTER(ctypes.c_longlong)] * 4
+        if work(*[ctypes.byref(s) for s in sz]) != 0:
+            raise CompileError(name, "gcc", "the compiled function reports no work sizes")
+        n_arg, n_res, n_iw, n_w = (max(int(s.value), 1) for s in sz)
+        self.inputs = {function.name_in(i): np.zeros(function.nnz_in(i)) for i in range(function.n_in())}
+        self.outputs = {function.name_out(i): np.zeros(function.nnz_out(i)) for i in range(function.n_out())}
+        self._iw = np.zeros(n_iw, dtype=np.int64)
+        self._w = np.zeros(n_w)
+        self._arg = (ctypes.c_void_p * n_arg)(*[a.ctypes.data for a in self.inputs.values()])
+        self._res = (ctypes.c_void_p * n_res)(*[a.ctypes.data for a in self.outputs.values()])
+        self._args = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, 0)
+        self.info = np.ctypeslib.as_array((ctypes.c_double * INFO_SIZE).in_dll(lib, "ltplan_qp_info"))
+
+    def __call__(self) -> dict[str, np.ndarray]:
+        """Evaluate at the current input buffers; raises RuntimeError if the C function fails."""
+        self.info[:] = np.nan
+        if self._eval(*self._args) != 0:
+            raise RuntimeError(f"{self.function.name()} failed")
+        return self.outputs
+
+    @property
+    def qp_status(self) -> int:
+        """HPIPM's status of the last QP (0 solved, 1 iteration cap, 2 minimum step, 3 NaN)."""
+        return int(self.info[0]) if np.isfinite(self.info[0]) else -1
+
+    @property
+    def qp_iterations(self) -> int:
+        return int(self.info[1]) if np.isfinite(self.info[1]) else 0
+
+    @property
+    def qp_residual(self) -> float:
+        """HPIPM's largest residual of the last QP."""
+        return float(np.max(self.info[2:]))
+
+    @property
+    def qp_ok(self) -> bool:
+        """The last QP solved, or stopped at the iteration cap with residuals <= QP_RESIDUAL_OK."""
+        return self.qp_status == 0 or (self.qp_status == 1 and self.qp_residual <= QP_RESIDUAL_OK)
+
+
+def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str) -> FusedStep | None:
+    """The compiled fused step of ``nlp``, or ``None`` (with one warning line saying why) when it
+    cannot be built here (no C compiler, no HPIPM headers in the CasADi wheel)."""
+    function = fused_function(nlp, qp_options, name, trial)
+    try:
+        cflags, lflags = hpipm_build_flags()
+        lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_status)
+        return FusedStep(function, lib.path)
+    except (CompileError, OSError) as exc:
+        msg = str(exc).splitlines()[0]
+        log.warning("ltplan: the fused SQP step is not available (%s); using the separate linearisation and QP calls", msg)
+        warnings.warn(f"ltplan: fused SQP step unavailable ({msg}); falling back to separate calls", RuntimeWarning,
+                      stacklevel=3)
+        return None
