@@ -322,8 +322,11 @@ class RtiProbe:
             st = self._ocp.solver_stats()
             self.last_stats = dict(st)
             if rti_step:
-                self.last_stats.update({"t_wall_rti_linearise": st["t_wall_sqp_linearise"],
-                                        "t_wall_rti_qp": st["t_wall_sqp_qp"]})
+                if "t_wall_sqp_fused" in st:  # one compiled call: linearisation and QP together
+                    self.last_stats["t_wall_rti_fused"] = st["t_wall_sqp_fused"]
+                else:
+                    self.last_stats.update({"t_wall_rti_linearise": st["t_wall_sqp_linearise"],
+                                            "t_wall_rti_qp": st["t_wall_sqp_qp"]})
         elif rti_step:
             self.last_stats = {"t_wall_rti_linearise": self._lin_times[0] if self._lin_times else math.nan,
                                "t_wall_rti_qp": self._qp_times[0] if self._qp_times else math.nan}
@@ -473,12 +476,17 @@ def _rti_breakdown(records: list[dict]) -> dict:
     lin = np.array([r["timing"].get("t_wall_rti_linearise", math.nan) for r in rti]) * 1e3
     qp = np.array([r["timing"].get("t_wall_rti_qp", math.nan) for r in rti]) * 1e3
     tot = np.array([r["solve_time_s"] for r in rti]) * 1e3
+    fused = np.array([r["timing"].get("t_wall_rti_fused", math.nan) for r in rti]) * 1e3
     cold = [k for k, r in enumerate(records) if r["status"].startswith("rti cold start")]
     by_ipopt = [k for k in cold if not records[k]["status"].startswith("rti cold start: sqp")]
     out = {"rti_steps": len(rti), "qp_failures": sum(1 for r in rti if not r["success"]),
            "cold_steps": len(cold), "cold_steps_at": cold[:20],
            "ipopt_steps": len(by_ipopt), "ipopt_steps_at": by_ipopt[:20]}
-    if len(rti):
+    if len(rti) and np.isfinite(fused).any():  # the fused step: linearisation + QP in one C call
+        out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean()),
+                    "fused_call_ms_median": float(np.nanmedian(fused)), "fused_call_ms_mean": float(np.nanmean(fused)),
+                    "glue_ms_median": float(np.nanmedian(tot - fused))})
+    elif len(rti):
         out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean()),
                     "linearise_ms_median": float(np.nanmedian(lin)), "linearise_ms_mean": float(np.nanmean(lin)),
                     "qp_ms_median": float(np.nanmedian(qp)) if np.isfinite(qp).any() else None,
@@ -502,6 +510,10 @@ def _solver_share(records: list[dict]) -> dict | None:
         if "t_wall_acados_internal" in t:
             pieces = {"linearisation": t["t_wall_acados_lin"], "qp": t["t_wall_acados_qp"]}
             total = t["t_wall_acados_internal"]
+        elif "t_wall_sqp_fused" in t or "t_wall_rti_fused" in t:  # one C call per SQP iteration
+            pieces = {"linearisation+qp": t.get("t_wall_sqp_fused", t.get("t_wall_rti_fused")),
+                      "merit": t.get("t_wall_sqp_merit", 0.0)}
+            total = sum(pieces.values())
         elif "t_wall_sqp_qp" in t:
             pieces = {"linearisation": t["t_wall_sqp_linearise"], "qp": t["t_wall_sqp_qp"],
                       "merit": t.get("t_wall_sqp_merit", 0.0)}
@@ -1051,7 +1063,13 @@ def format_report(result: dict) -> str:
                 lines.append(f"  {name}: median per step: solver {sh['solver_ms_median']:.3f} ms + Python-side rest "
                              f"{sh['python_rest_ms_median']:.3f} ms" + (f" [solver: {parts}]" if parts else ""))
             ri = res.get("rti")
-            if ri and "rti_step_ms_median" in ri:
+            if ri and "fused_call_ms_median" in ri:
+                lines.append(f"  {name}: {ri['rti_steps']} RTI steps (median {_f(ri.get('rti_step_ms_median'))} ms = "
+                             f"one C call (linearisation + QP) {_f(ri.get('fused_call_ms_median'), '{:.3f}')}"
+                             f" + Python {_f(ri.get('glue_ms_median'), '{:.3f}')}), {ri['qp_failures']} QP failures, "
+                             f"{ri['cold_steps']} cold steps to convergence ({ri['ipopt_steps']} by IPOPT; steps "
+                             f"{ri['cold_steps_at'][:8]})")
+            elif ri and "rti_step_ms_median" in ri:
                 lines.append(f"  {name}: {ri['rti_steps']} RTI steps (median {_f(ri.get('rti_step_ms_median'))} ms = "
                              f"linearisation {_f(ri.get('linearise_ms_median'))} + QP {_f(ri.get('qp_ms_median'), '{:.3f}')}"
                              f" + glue {_f(ri.get('glue_ms_median'), '{:.3f}')}), {ri['qp_failures']} QP failures, "

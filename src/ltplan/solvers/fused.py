@@ -10,11 +10,13 @@ call. The generated C is compiled by :func:`ltplan.codegen.compile_library` agai
 of the CasADi wheel (``<casadi>/include``) and linked with its ``libhpipm`` and ``libblasfeo``;
 it does not need CasADi's runtime.
 
-One edit is made to the generated source: CasADi's HPIPM code returns an error from the whole
-function when HPIPM's status is not 0 (also for "maximum iterations", which can hold an accurate
-solution), so the rest of the graph would not be evaluated. The edit stores HPIPM's status,
-iteration count and residuals in an exported array ``ltplan_qp_info`` instead and lets the
-evaluation go on; the caller judges the QP (:attr:`FusedStep.qp_ok`).
+Two edits are made to the generated source (:func:`_patch_source`; the build refuses code where
+they do not apply): (1) CasADi's HPIPM code returns an error from the whole function when HPIPM's
+status is not 0 (also for "maximum iterations", which can hold an accurate solution), so the
+rest of the graph would not be evaluated; the edit stores HPIPM's status, iteration count and
+residuals in an exported array ``ltplan_qp_info`` instead and lets the evaluation go on, the
+caller judges the QP (:attr:`FusedStep.qp_ok`). (2) The generated code leaves five of HPIPM's
+option fields uninitialised; the edit sets HPIPM's defaults of the mode before CasADi's values.
 
 Without a C compiler or without the wheel's headers :func:`build_fused` returns ``None`` and
 says why in one line (logger ``ltplan.solvers``); the caller then uses the separate compiled
@@ -45,6 +47,7 @@ _STATUS_PATTERN = re.compile(r"if \(d\.return_status!=0\) \{\s*return -?\d+;\s*\
 _STATUS_REPLACEMENT = ("ltplan_qp_info[0] = d.return_status; ltplan_qp_info[1] = d.iter_count;\n"
                        "  ltplan_qp_info[2] = d.res_stat; ltplan_qp_info[3] = d.res_eq;\n"
                        "  ltplan_qp_info[4] = d.res_ineq; ltplan_qp_info[5] = d.res_comp;")
+_MODE_PATTERN = re.compile(r"p\.hpipm_options\.mode = (\d+);")
 
 
 def hpipm_build_flags() -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -61,11 +64,24 @@ def hpipm_build_flags() -> tuple[tuple[str, ...], tuple[str, ...]]:
     return (f"-I{inc}",), (f"-L{root}", "-lhpipm", "-lblasfeo", f"-Wl,-rpath,{root}")
 
 
-def _patch_status(source: str) -> str:
+def _patch_source(source: str) -> str:
+    """The two edits of the generated C (module docstring): HPIPM's status into ``ltplan_qp_info``
+    instead of an error return, and HPIPM's own defaults of its mode under CasADi's settings."""
     text, n = _STATUS_PATTERN.subn(_STATUS_REPLACEMENT, source)
     if n != 1:
         raise CompileError("fused SQP step", "gcc", f"the generated HPIPM call has {n} status checks, expected 1 "
                                                     "(CasADi's code generation changed)")
+    mode = _MODE_PATTERN.search(text)
+    first = text.find("  p.hpipm_options.mu0 =")
+    if mode is None or first < 0:
+        raise CompileError("fused SQP step", "gcc", "the generated HPIPM options were not found "
+                                                    "(CasADi's code generation changed)")
+    # CasADi 3.8 writes 28 of the 33 fields of d_ocp_qp_ipm_arg into a stack struct: the other
+    # five (dual_gap_max, lam0_min, t0_min, t0_init, update_fact_exit) would be uninitialised
+    # memory (seen: HPIPM stopping after 2 iterations at "minimum step" on QPs CasADi's plugin
+    # solves); HPIPM's defaults of the mode first, CasADi's values over them, as the plugin does
+    defaults = f"  d_ocp_qp_ipm_arg_set_default((enum hpipm_mode) {mode.group(1)}, &p.hpipm_options);\n"
+    text = text[:first] + defaults + text[first:]
     return f"double ltplan_qp_info[{INFO_SIZE}];\n" + text
 
 
@@ -155,7 +171,7 @@ def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str) ->
     function = fused_function(nlp, qp_options, name, trial)
     try:
         cflags, lflags = hpipm_build_flags()
-        lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_status)
+        lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_source)
         return FusedStep(function, lib.path)
     except (CompileError, OSError) as exc:
         msg = str(exc).splitlines()[0]
