@@ -137,3 +137,30 @@ def test_status_patch_refuses_unknown_generated_code():
     assert patched.index("d_ocp_qp_ipm_arg_set_default((enum hpipm_mode) 1, &p.hpipm_options)") \
         < patched.index("p.hpipm_options.mu0 = 10.")
     assert codegen.CFLAGS  # the fused build adds its flags to these, it does not replace them
+
+
+def test_exact_hessian_option_reaches_the_same_optimum_in_fewer_iterations(suv):
+    """An evasive closed loop (kinematic, N = 13): with the exact Hessian (and with "auto") every
+    step is IPOPT's optimum, in fewer SQP iterations than Gauss-Newton alone."""
+    from ltplan.planner import Planner
+    from ltplan.simulation import simulate
+
+    from test_solvers import _near_car_scenario
+
+    sc = _near_car_scenario("kinematic", 13, 3.0)
+    ip = simulate(sc, Planner(suv, sc.planner))
+    iters = {}
+    for hessian in ("gauss-newton", "exact", "auto"):
+        sq = simulate(sc, Planner(suv, sc.planner, SolverOptions(solver="sqp", codegen=True, hessian=hessian)))
+        assert sq.n_failed == 0 and all(r["status"] == "sqp converged" for r in sq.rows), hessian
+        c_ip, c_sq = ip.column("cost"), sq.column("cost")
+        assert np.all(np.abs(c_sq - c_ip) <= 1e-4 * np.abs(c_ip) + 1e-6), (hessian, np.max(np.abs(c_sq - c_ip)))
+        iters[hessian] = sq.column("iterations").sum()
+    assert iters["exact"] < iters["gauss-newton"] and iters["auto"] < iters["gauss-newton"], iters
+
+
+def test_hessian_option_is_checked():
+    from ltplan.errors import InputError
+
+    with pytest.raises(InputError, match="hessian.*unknown Hessian"):
+        SolverOptions(solver="sqp", hessian="newton")

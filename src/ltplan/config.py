@@ -26,6 +26,8 @@ CONSTRAINT_MODES = ("soft", "hard")
 MAX_COLLISION_CIRCLES = 12
 #: QP solvers of the ``rti`` back end (SolverOptions.qp_solver; CasADi conic plugins).
 QP_SOLVERS = ("osqp", "hpipm", "qpoases", "qrqp", "proxqp", "daqp")
+#: QP Hessians of the ``sqp`` back end (:attr:`SolverOptions.hessian`).
+HESSIANS = ("gauss-newton", "exact", "auto")
 #: Largest horizon N a planner accepts (the one place this bound is checked).
 MAX_HORIZON = 200
 
@@ -175,6 +177,11 @@ class SolverOptions:
         SQP iteration as one compiled C function (linearisation and HPIPM together,
         :mod:`ltplan.solvers.fused`); ``False``, or no C build possible: the linearisation and
         CasADi's QP call separately.
+    hessian: the QP Hessian of the ``sqp`` back end (:data:`HESSIANS`): ``gauss-newton``
+        (``2 J_r^T J_r``, always convex), ``exact`` (the Lagrangian's Hessian, with the
+        Gauss-Newton one for a step whose exact QP fails or is not accepted in full) or ``auto``
+        (Gauss-Newton, switching to ``exact`` within a solve once it converges slowly; the
+        exact one needs the fused step). The real-time iteration always uses Gauss-Newton.
     """
 
     solver: str = "ipopt"
@@ -186,6 +193,7 @@ class SolverOptions:
     qp_solver: str = "osqp"
     time_budget_s: float | None = None
     fused_step: bool = True
+    hessian: str = "auto"
 
     def budget_s(self, ts_s: float) -> float:
         """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:
@@ -210,6 +218,8 @@ class SolverOptions:
         if self.qp_solver not in QP_SOLVERS:
             raise InputError("", "qp_solver", f"unknown QP solver; choose one of {', '.join(QP_SOLVERS)}",
                              self.qp_solver)
+        if self.hessian not in HESSIANS:
+            raise InputError("", "hessian", f"unknown Hessian; choose one of {', '.join(HESSIANS)}", self.hessian)
         budget = self.time_budget_s
         if budget is not None and not (isinstance(budget, (int, float)) and not isinstance(budget, bool)
                                        and math.isfinite(budget) and budget > 0):

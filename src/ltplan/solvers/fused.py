@@ -85,15 +85,20 @@ def _patch_source(source: str) -> str:
     return f"double ltplan_qp_info[{INFO_SIZE}];\n" + text
 
 
-def fused_function(nlp, qp_options: dict, name: str, trial: bool) -> ca.Function:
+def fused_function(nlp, qp_options: dict, name: str, trial: bool, hessian: str = "gauss-newton") -> ca.Function:
     """The MX function ``(w, p, lam_g, lbx, ubx) -> (d, lam_x, lam_g_qp, f, g, grad, grad_lag[,
     f1, g1, grad_lag1])`` of one SQP iteration of ``nlp`` (a :class:`~.sqp.StagewiseNlp`); all in
-    its scaled units, outputs dense."""
+    its scaled units, outputs dense. ``hessian="exact"``: the QP gets the Lagrangian's Hessian at
+    ``(w, lam_g)`` instead of the Gauss-Newton one."""
     w, p = ca.MX.sym("w", nlp.n_w), ca.MX.sym("p", nlp.problem.n_p)
     lam = ca.MX.sym("lam_g", nlp.lbg.size)
     lbx, ubx = ca.MX.sym("lbx", nlp.n_w), ca.MX.sym("ubx", nlp.n_w)
     hess, grad, g, j_g, f, grad_lag = nlp.linearise_sx(w, p, lam)
-    qp = ca.conic(f"{name}_qp", "hpipm", {"h": nlp.hess_sparsity, "a": nlp.jac_sparsity},
+    h_sp = nlp.hess_sparsity
+    if hessian == "exact":
+        hess = nlp.hess_exact_sx(w, p, lam)
+        h_sp = nlp.hess_exact_sx.sparsity_out(0)
+    qp = ca.conic(f"{name}_qp", "hpipm", {"h": h_sp, "a": nlp.jac_sparsity},
                   {**qp_options, "N": nlp.problem.N, "nx": nlp.nx_stages, "nu": nlp.nu_stages, "ng": nlp.ng,
                    "error_on_fail": False})
     sol = qp(h=hess, g=grad, a=j_g, lba=ca.DM(nlp.lbg) - g, uba=ca.DM(nlp.ubg) - g, lbx=lbx - w, ubx=ubx - w)
@@ -165,10 +170,11 @@ class FusedStep:
         return self.qp_status == 0 or (self.qp_status == 1 and self.qp_residual <= QP_RESIDUAL_OK)
 
 
-def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str) -> FusedStep | None:
+def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str,
+                hessian: str = "gauss-newton") -> FusedStep | None:
     """The compiled fused step of ``nlp``, or ``None`` (with one warning line saying why) when it
     cannot be built here (no C compiler, no HPIPM headers in the CasADi wheel)."""
-    function = fused_function(nlp, qp_options, name, trial)
+    function = fused_function(nlp, qp_options, name, trial, hessian)
     try:
         cflags, lflags = hpipm_build_flags()
         lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_source)

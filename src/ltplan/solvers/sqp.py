@@ -32,6 +32,7 @@ takes no multipliers, so each QP starts cold). The :mod:`.rti` back end with
 
 from __future__ import annotations
 
+import math
 import time
 
 import casadi as ca
@@ -51,6 +52,9 @@ ARMIJO, BACKTRACK, ALPHA_MIN = 1e-4, 0.5, 1e-3
 #: Relative merit change below which the line search does not distinguish (rounding of f and g
 #: near the solution; without it the converging full steps were rejected on noise).
 MERIT_NOISE = 1e-10
+#: ``hessian="auto"``: after this many Gauss-Newton iterations, a reduction of the dual
+#: infeasibility by less than this factor per iteration switches to the exact Hessian.
+AUTO_AFTER, AUTO_RATIO = 2, 0.3
 
 
 class StagewiseNlp:
@@ -129,6 +133,9 @@ class StagewiseNlp:
         self.linearise_sx, self.merit_sx = lin, fg
         self.trial_sx = ca.Function(f"{prefix}trial", [w, p, lam_g], [f, g, ca.gradient(f + ca.dot(lam_g, g), w)],
                                     ["w", "p", "lam_g"], ["f", "g", "grad_lag"])
+        #: the Lagrangian's exact Hessian (the ``exact`` option, :attr:`SolverOptions.hessian`)
+        self.hess_exact_sx = ca.Function(f"{prefix}hess_exact", [w, p, lam_g],
+                                         [ca.hessian(f + ca.dot(lam_g, g), w)[0]], ["w", "p", "lam_g"], ["H"])
         self.prefix = prefix
         self.compiled = []
         if codegen:
@@ -225,6 +232,11 @@ class SqpBackend:
 
             self.fused = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}step", trial=True,
                                      lib_name=library_name(f"{prefix}step_", problem))
+        #: the fused step with the exact Hessian (``hessian`` "exact" or "auto"; not for the RTI)
+        self.fused_exact = None
+        if self.fused is not None and options.hessian != "gauss-newton" and not one_iteration:
+            self.fused_exact = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}xstep", trial=True,
+                                           lib_name=library_name(f"{prefix}xstep_", problem), hessian="exact")
         self.last_stats: dict = {}
         #: the step's hard time budget [s] (:meth:`SolverOptions.budget_s`), checked before each QP
         self.budget_s = options.budget_s(problem.config.ts_s)
@@ -267,15 +279,21 @@ class SqpBackend:
 
     def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
         """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
-        opt, fs = self.options, self.fused
-        inp = fs.inputs
-        inp["p"][:], inp["lbx"][:], inp["ubx"][:] = p, lbx, ubx
+        opt = self.options
+        for step in (self.fused, self.fused_exact):
+            if step is not None:
+                step.inputs["p"][:], step.inputs["lbx"][:], step.inputs["ubx"][:] = p, lbx, ubx
         max_iter = 1 if rti else opt.max_iter
         t_call = t_merit = 0.0
         qp_iters, qp_status, qp_failures, status, success = 0, "", 0, "failed", False
         mu, it, cost = 0.0, 0, None
         checked = False  # the KKT test of the current point was done (after an accepted full step)
+        # the exact Hessian: from the start ("exact"), or once the iteration converges slowly ("auto")
+        exact = self.fused_exact is not None and opt.hessian == "exact"
+        exact_iters, prev_dual, blocked = 0, math.inf, False
         while True:
+            fs = self.fused_exact if exact else self.fused
+            inp = fs.inputs
             if it >= max_iter:
                 status = "rti" if rti else "max iterations"
                 break
@@ -295,9 +313,13 @@ class SqpBackend:
             qp_iters += fs.qp_iterations
             qp_status = str(fs.qp_status)
             qp_ok = fs.qp_ok
-            qp_failures += 0 if qp_ok else 1
             d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
-            if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))):
+            finite = np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))
+            if exact and not (qp_ok and finite):  # a nonconvex QP HPIPM did not solve: Gauss-Newton
+                exact, blocked, checked = False, True, True  # (for the rest of this solve)
+                continue
+            qp_failures += 0 if qp_ok else 1
+            if not finite:
                 status = f"QP failed (HPIPM status {qp_status})"
                 break
             if rti:  # one full step
@@ -308,7 +330,11 @@ class SqpBackend:
             alpha, mu, tm = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), out["g1"], out["grad"],
                                               lqx, lqg, lbx, ubx, mu)
             t_merit += tm
+            if exact and alpha < 1.0:  # the exact step not accepted in full: Gauss-Newton from here
+                exact, blocked, checked = False, True, True
+                continue
             it += 1
+            exact_iters += 1 if exact else 0
             if alpha == 1.0:
                 w, lam_x, lam_g = w + d, lqx, lqg
                 dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx)
@@ -317,12 +343,19 @@ class SqpBackend:
                 if dual_inf <= opt.tol and primal_inf <= opt.tol:
                     success, status = True, "converged"
                     break
+                # "auto": Gauss-Newton converging slowly (linearly, the constraints' curvature
+                # missing from its Hessian) switches to the exact Hessian
+                if opt.hessian == "auto" and self.fused_exact is not None and not (exact or blocked) \
+                        and it >= AUTO_AFTER and dual_inf > AUTO_RATIO * prev_dual:
+                    exact = True
+                prev_dual = dual_inf
             else:
                 w = w + alpha * d
                 lam_x, lam_g = lam_x + alpha * (lqx - lam_x), lam_g + alpha * (lqg - lam_g)
                 checked, cost = False, None
         stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
-                 "t_wall_sqp_fused": t_call, "t_wall_sqp_merit": t_merit, "fused": True}
+                 "t_wall_sqp_fused": t_call, "t_wall_sqp_merit": t_merit, "fused": True,
+                 "exact_hessian_iterations": exact_iters}
         return w, lam_x, lam_g, success, status, it, cost, stats
 
     def solve(self, p, guess_states, guess_inputs, bounds, duals=None) -> tuple[Plan, Raw]:
