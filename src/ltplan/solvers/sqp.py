@@ -12,9 +12,16 @@ rows at ``x_k`` for ``k >= 1``); last the terminal node's curvature and collisio
 gets ``nx = [0, nz, ..., nz]``, ``nu = [nu, ..., nu, 0]`` and the path-row counts ``ng`` (N+1
 entries each: CasADi's interface wants N+1 although its documentation says N).
 
-Each SQP iteration evaluates one compiled C function (the Gauss-Newton Hessian ``2 J_r^T J_r``
-of the cost residual, the cost gradient, the constraints and their Jacobian, the cost and the
-Lagrangian gradient for the KKT test) and solves one QP. Globalisation: a backtracking line
+Each SQP iteration evaluates the Gauss-Newton Hessian ``2 J_r^T J_r`` of the cost residual, the
+cost gradient, the constraints and their Jacobian, the cost and the Lagrangian gradient for the
+KKT test, and solves one QP. With code generation (and :attr:`SolverOptions.fused_step`) that
+is one compiled C call per iteration (:mod:`.fused`: linearisation, HPIPM and the full step's
+cost, constraints and Lagrangian gradient together); otherwise a compiled linearisation and
+CasADi's QP call. Hessian (:attr:`SolverOptions.hessian`): Gauss-Newton, or the Lagrangian's
+exact Hessian (from the start, or once Gauss-Newton converges slowly: it ignores the
+constraints' curvature, and converges only linearly where that matters, e.g. at an active
+collision ellipse); an exact-Hessian QP that HPIPM does not solve (it may be nonconvex), or
+whose step the line search damps, is replaced by the Gauss-Newton one for the rest of the solve. Globalisation: a backtracking line
 search on the l1 merit function ``f + mu * (constraint violation)`` (``mu`` above the largest
 multiplier); the full step is tried first with the linearisation at the trial point, which is
 then the next iteration's. Termination: IPOPT's test on the same tolerance
