@@ -15,7 +15,7 @@ from ltplan.solvers.sqp import SqpBackend
 
 from test_solvers import _one_solve_problem
 
-FUSED = SolverOptions(solver="sqp", codegen=True)
+FUSED = SolverOptions(solver="sqp", codegen=True, hessian="auto")
 
 
 @pytest.fixture(scope="module")
@@ -164,3 +164,27 @@ def test_hessian_option_is_checked():
 
     with pytest.raises(InputError, match="hessian.*unknown Hessian"):
         SolverOptions(solver="sqp", hessian="newton")
+
+
+def test_step_curvature_from_the_qp_optimality_conditions(kinematic):
+    """``d' H d`` recovered from the QP's multipliers equals the product with the Hessian itself,
+    for the Gauss-Newton and the exact (indefinite) Hessian."""
+    import casadi as ca
+
+    prob, p, states, inputs, bounds = kinematic
+    backend = SqpBackend(prob, FUSED)
+    nlp = backend.nlp
+    plan, raw = backend.solve(p, states, inputs, bounds)
+    lbx, ubx = nlp.convert_bounds(bounds)
+    w = np.clip(raw["w"] + 1e-2 * np.random.default_rng(0).standard_normal(nlp.n_w), lbx, ubx)
+    for fs, hess in ((backend.fused, lambda: nlp.linearise(w, p, raw["lam_g"])[0]),
+                     (backend.fused_exact, lambda: nlp.hess_exact_sx(w, p, raw["lam_g"]))):
+        for name, value in (("w", w), ("p", p), ("lam_g", raw["lam_g"]), ("lbx", lbx), ("ubx", ubx)):
+            fs.inputs[name][:] = value
+        out = fs()
+        assert fs.qp_ok
+        d = out["d"].copy()
+        direct = d @ np.asarray(ca.DM(hess())) @ d
+        assert backend._curvature(d, out["lam_x"], out["lam_g_qp"], out, w, lbx, ubx) == \
+            pytest.approx(direct, rel=1e-6, abs=1e-9)
+    assert np.linalg.eigvalsh(np.asarray(ca.DM(nlp.hess_exact_sx(w, p, raw["lam_g"])))).min() < 0  # indefinite

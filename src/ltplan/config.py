@@ -178,10 +178,12 @@ class SolverOptions:
         :mod:`ltplan.solvers.fused`); ``False``, or no C build possible: the linearisation and
         CasADi's QP call separately.
     hessian: the QP Hessian of the ``sqp`` back end (:data:`HESSIANS`): ``gauss-newton``
-        (``2 J_r^T J_r``, always convex), ``exact`` (the Lagrangian's Hessian, with the
-        Gauss-Newton one for a step whose exact QP fails or is not accepted in full) or ``auto``
-        (Gauss-Newton, switching to ``exact`` within a solve once it converges slowly; the
-        exact one needs the fused step). The real-time iteration always uses Gauss-Newton.
+        (``2 J_r^T J_r``, always convex; default), ``exact`` (the Lagrangian's Hessian, with the
+        Gauss-Newton one for the rest of a solve once an exact QP fails, its step has negative
+        curvature or is not accepted in full) or ``auto`` (Gauss-Newton, switching to ``exact``
+        within a solve once it converges slowly). The exact one needs the fused step and a
+        second, larger compiled function (24 MB of C for the new planner at N = 25). The
+        real-time iteration always uses Gauss-Newton.
     """
 
     solver: str = "ipopt"
@@ -193,7 +195,7 @@ class SolverOptions:
     qp_solver: str = "osqp"
     time_budget_s: float | None = None
     fused_step: bool = True
-    hessian: str = "auto"
+    hessian: str = "gauss-newton"
 
     def budget_s(self, ts_s: float) -> float:
         """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:

@@ -20,8 +20,8 @@ cost, constraints and Lagrangian gradient together); otherwise a compiled linear
 CasADi's QP call. Hessian (:attr:`SolverOptions.hessian`): Gauss-Newton, or the Lagrangian's
 exact Hessian (from the start, or once Gauss-Newton converges slowly: it ignores the
 constraints' curvature, and converges only linearly where that matters, e.g. at an active
-collision ellipse); an exact-Hessian QP that HPIPM does not solve (it may be nonconvex), or
-whose step the line search damps, is replaced by the Gauss-Newton one for the rest of the solve. Globalisation: a backtracking line
+collision ellipse); an exact-Hessian QP that HPIPM does not solve (it may be nonconvex), whose
+step has negative curvature (it heads for a saddle point) or is damped by the line search, is replaced by the Gauss-Newton one for the rest of the solve. Globalisation: a backtracking line
 search on the l1 merit function ``f + mu * (constraint violation)`` (``mu`` above the largest
 multiplier); the full step is tried first with the linearisation at the trial point, which is
 then the next iteration's. Termination: IPOPT's test on the same tolerance
@@ -263,6 +263,17 @@ class SqpBackend:
         s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
         return float(np.abs(grad_lag + lam_x).max()) / s_d, self.nlp.violation(g, w, lbx, ubx)[0]
 
+    def _curvature(self, d, lam_x, lam_g, out, w, lbx, ubx) -> float:
+        """``d' H d`` of the QP just solved, from its optimality conditions (``H d = -q - A' lam_g
+        - lam_x`` with ``A d`` and ``d`` at their bounds where the multipliers are nonzero)."""
+        nlp, g = self.nlp, out["g"]
+        ad = np.where(lam_g > 0, nlp.ubg - g, nlp.lbg - g)  # the active rows' A d
+        ad = np.where(lam_g == 0, 0.0, ad)
+        dx = np.where(lam_x > 0, ubx - w, lbx - w)
+        dx = np.where(lam_x == 0, 0.0, dx)
+        ad, dx = np.nan_to_num(ad, posinf=0.0, neginf=0.0), np.nan_to_num(dx, posinf=0.0, neginf=0.0)
+        return float(-(out["grad"] @ d) - lam_g @ ad - lam_x @ dx)
+
     def _line_search(self, p, w, d, f0, g0, f1, g1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu):
         """The l1-merit backtracking line search of a step ``d`` whose full-step cost and
         constraints are ``f1``, ``g1``; returns (step length, penalty, merit time [s])."""
@@ -322,8 +333,10 @@ class SqpBackend:
             qp_ok = fs.qp_ok
             d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
             finite = np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))
-            if exact and not (qp_ok and finite):  # a nonconvex QP HPIPM did not solve: Gauss-Newton
-                exact, blocked, checked = False, True, True  # (for the rest of this solve)
+            if exact and not (qp_ok and finite and self._curvature(d, lqx, lqg, out, w, lbx, ubx) > 0.0):
+                # a nonconvex QP HPIPM did not solve, or a step along negative curvature (towards
+                # a saddle point): Gauss-Newton (for the rest of this solve)
+                exact, blocked, checked = False, True, True
                 continue
             qp_failures += 0 if qp_ok else 1
             if not finite:
