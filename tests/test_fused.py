@@ -79,6 +79,7 @@ def test_fused_sqp_reaches_ipopts_optimum(kinematic, reference):
 def test_fused_rti_steps_converge_to_ipopts_optimum(kinematic, reference):
     prob, p, states, inputs, bounds = kinematic
     rti = SqpBackend(prob, FUSED, one_iteration=True)
+    assert rti.fused_rti is not None and rti.fused_rti.function.name_out()[-1] == "grad_lag"  # no trial point
     nlp = rti.nlp
     w_opt = nlp.pack(reference.states, reference.inputs)
     lbx, ubx = nlp.convert_bounds(bounds)

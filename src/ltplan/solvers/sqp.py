@@ -54,6 +54,10 @@ from .base import Raw, library_name
 #: HPIPM settings (CasADi 3.8's plugin): the "speed" preset with an iteration cap; a QP that
 #: hits the cap is still used when its KKT residuals are small (the cap's status is not a failure).
 HPIPM_OPTIONS = {"hpipm": {"mode": "speed", "iter_max": 30}}
+#: The real-time iteration's QPs (fused step): HPIPM's absolute formulation ("speed_abs"), fewer
+#: iterations (6-7 against 7-30 on the paper scenario's QPs) at a step accuracy of ~1e-6 relative
+#: to the QP's (no matter for one step; too coarse for the converged SQP's KKT test: 68 % converged).
+HPIPM_RTI_OPTIONS = {"hpipm": {"mode": "speed_abs", "iter_max": 30}}
 #: Line search: Armijo constant, step reduction, smallest step.
 ARMIJO, BACKTRACK, ALPHA_MIN = 1e-4, 0.5, 1e-3
 #: Relative merit change below which the line search does not distinguish (rounding of f and g
@@ -239,6 +243,11 @@ class SqpBackend:
 
             self.fused = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}step", trial=True,
                                      lib_name=library_name(f"{prefix}step_", problem))
+        #: (the real-time iteration) the RTI steps' fused step: HPIPM_RTI_OPTIONS, no trial point
+        self.fused_rti = None
+        if self.fused is not None and one_iteration:
+            self.fused_rti = build_fused(self.nlp, HPIPM_RTI_OPTIONS, f"{prefix}rstep", trial=False,
+                                         lib_name=library_name(f"{prefix}rstep_", problem))
         #: the fused step with the exact Hessian (``hessian`` "exact" or "auto"; not for the RTI)
         self.fused_exact = None
         if self.fused is not None and options.hessian != "gauss-newton" and not one_iteration:
@@ -298,7 +307,7 @@ class SqpBackend:
     def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
         """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
         opt = self.options
-        for step in (self.fused, self.fused_exact):
+        for step in (self.fused, self.fused_exact, self.fused_rti):
             if step is not None:
                 step.inputs["p"][:], step.inputs["lbx"][:], step.inputs["ubx"][:] = p, lbx, ubx
         max_iter = 1 if rti else opt.max_iter
@@ -310,7 +319,7 @@ class SqpBackend:
         exact = self.fused_exact is not None and opt.hessian == "exact"
         exact_iters, prev_dual, blocked = 0, math.inf, False
         while True:
-            fs = self.fused_exact if exact else self.fused
+            fs = self.fused_exact if exact else (self.fused_rti if rti and self.fused_rti is not None else self.fused)
             inp = fs.inputs
             if it >= max_iter:
                 status = "rti" if rti else "max iterations"
@@ -344,7 +353,8 @@ class SqpBackend:
                 break
             if rti:  # one full step
                 w, lam_x, lam_g = w + d, lqx, lqg
-                it, success, cost = 1, qp_ok, float(out["f1"][0])
+                it, success = 1, qp_ok
+                cost = float(out["f1"][0]) if "f1" in out else None  # (else after the timer)
                 status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
                 break
             alpha, mu, tm = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), out["g1"], out["grad"],
