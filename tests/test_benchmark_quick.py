@@ -94,11 +94,12 @@ def test_rti_variant_and_its_quality_loss(result):
     assert info["cold_steps"] >= 1 and info["cold_steps_at"][0] == 0  # the cold first step (by the SQP)
     assert info["ipopt_steps"] == 0 and rti["per_step"]["status"][0] == "rti cold start: sqp converged"
     assert info["rti_steps"] + info["cold_steps"] == 15
-    assert info["qp_ms_median"] > 0 and info["glue_ms_median"] is not None
+    # one compiled C call per RTI step (linearisation and QP fused), and the Python rest
+    assert 0 < info["fused_call_ms_median"] < info["rti_step_ms_median"] and info["glue_ms_median"] > 0
     share = rti["solver_share"]
-    assert set(share["parts_ms_median"]) >= {"linearisation", "qp"} and share["solver_ms_median"] > 0
+    assert set(share["parts_ms_median"]) >= {"linearisation+qp"} and share["solver_ms_median"] > 0
+    assert share["python_rest_ms_median"] > 0
     assert rti["per_step"]["iterations"][1:] == [1] * 14 and rti["per_step"]["status"][1] == "rti"
-    assert info["linearise_ms_median"] > 0 and info["qp_and_rest_ms_median"] > 0
     assert rti["converged_share"] == pytest.approx(1 - info["qp_failures"] / 15)
     # no same-solution check for the RTI, a quality-loss measurement instead
     assert "ltplan-rti" not in run["same_solution"]
