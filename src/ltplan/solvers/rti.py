@@ -4,7 +4,8 @@ SQP-RTI does).
 With ``qp_solver="hpipm"`` the steps are those of the stage-wise SQP back end
 (:mod:`.sqp`): the QP in the stage-wise layout, solved by HPIPM with the stage structure, and
 the cold steps solved to convergence by that SQP (so every step's multipliers are in one
-layout). The other QP solvers take the QP of the problem's own layout, as below.
+layout); with code generation each RTI step is one compiled C call (linearisation and QP,
+:mod:`.fused`, HPIPM in its absolute formulation). The other QP solvers take the QP of the problem's own layout, as below.
 
 Each planner step linearises the NLP of :class:`~ltplan.problem.PlannerProblem` once at the
 shifted previous solution and solves one convex QP: the Hessian is the Gauss-Newton matrix
