@@ -12,9 +12,16 @@ rows at ``x_k`` for ``k >= 1``); last the terminal node's curvature and collisio
 gets ``nx = [0, nz, ..., nz]``, ``nu = [nu, ..., nu, 0]`` and the path-row counts ``ng`` (N+1
 entries each: CasADi's interface wants N+1 although its documentation says N).
 
-Each SQP iteration evaluates one compiled C function (the Gauss-Newton Hessian ``2 J_r^T J_r``
-of the cost residual, the cost gradient, the constraints and their Jacobian, the cost and the
-Lagrangian gradient for the KKT test) and solves one QP. Globalisation: a backtracking line
+Each SQP iteration evaluates the Gauss-Newton Hessian ``2 J_r^T J_r`` of the cost residual, the
+cost gradient, the constraints and their Jacobian, the cost and the Lagrangian gradient for the
+KKT test, and solves one QP. With code generation (and :attr:`SolverOptions.fused_step`) that
+is one compiled C call per iteration (:mod:`.fused`: linearisation, HPIPM and the full step's
+cost, constraints and Lagrangian gradient together); otherwise a compiled linearisation and
+CasADi's QP call. Hessian (:attr:`SolverOptions.hessian`): Gauss-Newton, or the Lagrangian's
+exact Hessian (from the start, or once Gauss-Newton converges slowly: it ignores the
+constraints' curvature, and converges only linearly where that matters, e.g. at an active
+collision ellipse); an exact-Hessian QP that HPIPM does not solve (it may be nonconvex), whose
+step has negative curvature (it heads for a saddle point) or is damped by the line search, is replaced by the Gauss-Newton one for the rest of the solve. Globalisation: a backtracking line
 search on the l1 merit function ``f + mu * (constraint violation)`` (``mu`` above the largest
 multiplier); the full step is tried first with the linearisation at the trial point, which is
 then the next iteration's. Termination: IPOPT's test on the same tolerance
@@ -32,6 +39,7 @@ takes no multipliers, so each QP starts cold). The :mod:`.rti` back end with
 
 from __future__ import annotations
 
+import math
 import time
 
 import casadi as ca
@@ -46,11 +54,18 @@ from .base import Raw, library_name
 #: HPIPM settings (CasADi 3.8's plugin): the "speed" preset with an iteration cap; a QP that
 #: hits the cap is still used when its KKT residuals are small (the cap's status is not a failure).
 HPIPM_OPTIONS = {"hpipm": {"mode": "speed", "iter_max": 30}}
+#: The real-time iteration's QPs (fused step): HPIPM's absolute formulation ("speed_abs"), fewer
+#: iterations (6-7 against 7-30 on the paper scenario's QPs) at a step accuracy of ~1e-6 relative
+#: to the QP's (no matter for one step; too coarse for the converged SQP's KKT test: 68 % converged).
+HPIPM_RTI_OPTIONS = {"hpipm": {"mode": "speed_abs", "iter_max": 30}}
 #: Line search: Armijo constant, step reduction, smallest step.
 ARMIJO, BACKTRACK, ALPHA_MIN = 1e-4, 0.5, 1e-3
 #: Relative merit change below which the line search does not distinguish (rounding of f and g
 #: near the solution; without it the converging full steps were rejected on noise).
 MERIT_NOISE = 1e-10
+#: ``hessian="auto"``: after this many Gauss-Newton iterations, a reduction of the dual
+#: infeasibility by less than this factor per iteration switches to the exact Hessian.
+AUTO_AFTER, AUTO_RATIO = 2, 0.3
 
 
 class StagewiseNlp:
@@ -124,6 +139,15 @@ class StagewiseNlp:
                           ["w", "p", "lam_g"], ["H", "grad", "g", "J_g", "f", "grad_lag"])
         fg = ca.Function(f"{prefix}merit", [w, p], [f, g], ["w", "p"], ["f", "g"])
         self.hess_sparsity, self.jac_sparsity = lin.sparsity_out(0), lin.sparsity_out(3)
+        #: the uncompiled SX functions (the fused step, :mod:`.fused`, inlines them); ``trial_sx``:
+        #: cost, constraints and the Lagrangian gradient (one reverse sweep) at a point
+        self.linearise_sx, self.merit_sx = lin, fg
+        self.trial_sx = ca.Function(f"{prefix}trial", [w, p, lam_g], [f, g, ca.gradient(f + ca.dot(lam_g, g), w)],
+                                    ["w", "p", "lam_g"], ["f", "g", "grad_lag"])
+        #: the Lagrangian's exact Hessian (the ``exact`` option, :attr:`SolverOptions.hessian`)
+        self.hess_exact_sx = ca.Function(f"{prefix}hess_exact", [w, p, lam_g],
+                                         [ca.hessian(f + ca.dot(lam_g, g), w)[0]], ["w", "p", "lam_g"], ["H"])
+        self.prefix = prefix
         self.compiled = []
         if codegen:
             libs = [compile_library(fn, library_name(f"{prefix}{fn.name()[len(prefix):]}_", prob)) for fn in (lin, fg)]
@@ -212,6 +236,23 @@ class SqpBackend:
         opts = {**HPIPM_OPTIONS, "N": problem.N, "nx": self.nlp.nx_stages, "nu": self.nlp.nu_stages,
                 "ng": self.nlp.ng, "error_on_fail": False, "print_problem": False, "print_time": False}
         self.qp = ca.conic(f"{prefix}qp", "hpipm", sp, opts)
+        #: the fused step (:mod:`.fused`): one compiled C call per SQP iteration, or None
+        self.fused = None
+        if options.codegen and options.fused_step:
+            from .fused import build_fused
+
+            self.fused = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}step", trial=True,
+                                     lib_name=library_name(f"{prefix}step_", problem))
+        #: (the real-time iteration) the RTI steps' fused step: HPIPM_RTI_OPTIONS, no trial point
+        self.fused_rti = None
+        if self.fused is not None and one_iteration:
+            self.fused_rti = build_fused(self.nlp, HPIPM_RTI_OPTIONS, f"{prefix}rstep", trial=False,
+                                         lib_name=library_name(f"{prefix}rstep_", problem))
+        #: the fused step with the exact Hessian (``hessian`` "exact" or "auto"; not for the RTI)
+        self.fused_exact = None
+        if self.fused is not None and options.hessian != "gauss-newton" and not one_iteration:
+            self.fused_exact = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}xstep", trial=True,
+                                           lib_name=library_name(f"{prefix}xstep_", problem), hessian="exact")
         self.last_stats: dict = {}
         #: the step's hard time budget [s] (:meth:`SolverOptions.budget_s`), checked before each QP
         self.budget_s = options.budget_s(problem.config.ts_s)
@@ -231,8 +272,124 @@ class SqpBackend:
         s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
         return float(np.abs(grad_lag + lam_x).max()) / s_d, self.nlp.violation(g, w, lbx, ubx)[0]
 
+    def _curvature(self, d, lam_x, lam_g, out, w, lbx, ubx) -> float:
+        """``d' H d`` of the QP just solved, from its optimality conditions (``H d = -q - A' lam_g
+        - lam_x`` with ``A d`` and ``d`` at their bounds where the multipliers are nonzero)."""
+        nlp, g = self.nlp, out["g"]
+        ad = np.where(lam_g > 0, nlp.ubg - g, nlp.lbg - g)  # the active rows' A d
+        ad = np.where(lam_g == 0, 0.0, ad)
+        dx = np.where(lam_x > 0, ubx - w, lbx - w)
+        dx = np.where(lam_x == 0, 0.0, dx)
+        ad, dx = np.nan_to_num(ad, posinf=0.0, neginf=0.0), np.nan_to_num(dx, posinf=0.0, neginf=0.0)
+        return float(-(out["grad"] @ d) - lam_g @ ad - lam_x @ dx)
+
+    def _line_search(self, p, w, d, f0, g0, f1, g1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu):
+        """The l1-merit backtracking line search of a step ``d`` whose full-step cost and
+        constraints are ``f1``, ``g1``; returns (step length, penalty, merit time [s])."""
+        nlp = self.nlp
+        mu = max(mu, 1.1 * max(np.abs(lam_qp_g).max(initial=0.0), np.abs(lam_qp_x).max(initial=0.0)))
+        _, v1 = nlp.violation(g0, w, lbx, ubx)
+        phi0, slope = f0 + mu * v1, float(grad @ d) - mu * v1
+        noise = MERIT_NOISE * max(1.0, abs(phi0))  # rounding in f and g near the solution
+        if f1 + mu * nlp.violation(g1, w + d, lbx, ubx)[1] <= phi0 + ARMIJO * slope + noise:
+            return 1.0, mu, 0.0
+        alpha, t_merit = 1.0, 0.0
+        while alpha > ALPHA_MIN:
+            alpha *= BACKTRACK
+            t0 = time.perf_counter()
+            fa, ga = nlp.merit(w + alpha * d, p)
+            t_merit += time.perf_counter() - t0
+            if float(fa) + mu * nlp.violation(np.asarray(ga).ravel(), w + alpha * d, lbx, ubx)[1] \
+                    <= phi0 + ARMIJO * alpha * slope + noise:
+                return alpha, mu, t_merit
+        return ALPHA_MIN, mu, t_merit  # the smallest step anyway (no restoration phase)
+
+    def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
+        """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
+        opt = self.options
+        for step in (self.fused, self.fused_exact, self.fused_rti):
+            if step is not None:
+                step.inputs["p"][:], step.inputs["lbx"][:], step.inputs["ubx"][:] = p, lbx, ubx
+        max_iter = 1 if rti else opt.max_iter
+        t_call = t_merit = 0.0
+        qp_iters, qp_status, qp_failures, status, success = 0, "", 0, "failed", False
+        mu, it, cost = 0.0, 0, None
+        checked = False  # the KKT test of the current point was done (after an accepted full step)
+        # the exact Hessian: from the start ("exact"), or once the iteration converges slowly ("auto")
+        exact = self.fused_exact is not None and opt.hessian == "exact"
+        exact_iters, prev_dual, blocked = 0, math.inf, False
+        while True:
+            fs = self.fused_exact if exact else (self.fused_rti if rti and self.fused_rti is not None else self.fused)
+            inp = fs.inputs
+            if it >= max_iter:
+                status = "rti" if rti else "max iterations"
+                break
+            if time.perf_counter() - t_start > self.budget_s:  # the step's hard time budget
+                status = f"time budget {self.budget_s * 1e3:.0f} ms exceeded"
+                break
+            inp["w"][:], inp["lam_g"][:] = w, lam_g
+            t0 = time.perf_counter()
+            out = fs()
+            t_call += time.perf_counter() - t0
+            f0, g0 = float(out["f"][0]), out["g"]
+            if not rti and it > 0 and not checked:  # after a damped step: the KKT test here
+                dual_inf, primal_inf = self._kkt(out["grad_lag"], lam_x, lam_g, g0, w, lbx, ubx)
+                if dual_inf <= opt.tol and primal_inf <= opt.tol:
+                    success, status, cost = True, "converged", f0
+                    break
+            qp_iters += fs.qp_iterations
+            qp_status = str(fs.qp_status)
+            qp_ok = fs.qp_ok
+            d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
+            finite = np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))
+            if exact and not (qp_ok and finite and self._curvature(d, lqx, lqg, out, w, lbx, ubx) > 0.0):
+                # a nonconvex QP HPIPM did not solve, or a step along negative curvature (towards
+                # a saddle point): Gauss-Newton (for the rest of this solve)
+                exact, blocked, checked = False, True, True
+                continue
+            qp_failures += 0 if qp_ok else 1
+            if not finite:
+                status = f"QP failed (HPIPM status {qp_status})"
+                break
+            if rti:  # one full step
+                w, lam_x, lam_g = w + d, lqx, lqg
+                it, success = 1, qp_ok
+                cost = float(out["f1"][0]) if "f1" in out else None  # (else after the timer)
+                status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
+                break
+            alpha, mu, tm = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), out["g1"], out["grad"],
+                                              lqx, lqg, lbx, ubx, mu)
+            t_merit += tm
+            if exact and alpha < 1.0:  # the exact step not accepted in full: Gauss-Newton from here
+                exact, blocked, checked = False, True, True
+                continue
+            it += 1
+            exact_iters += 1 if exact else 0
+            if alpha == 1.0:
+                w, lam_x, lam_g = w + d, lqx, lqg
+                dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx)
+                checked = True
+                cost = float(out["f1"][0])
+                if dual_inf <= opt.tol and primal_inf <= opt.tol:
+                    success, status = True, "converged"
+                    break
+                # "auto": Gauss-Newton converging slowly (linearly, the constraints' curvature
+                # missing from its Hessian) switches to the exact Hessian
+                if opt.hessian == "auto" and self.fused_exact is not None and not (exact or blocked) \
+                        and it >= AUTO_AFTER and dual_inf > AUTO_RATIO * prev_dual:
+                    exact = True
+                prev_dual = dual_inf
+            else:
+                w = w + alpha * d
+                lam_x, lam_g = lam_x + alpha * (lqx - lam_x), lam_g + alpha * (lqg - lam_g)
+                checked, cost = False, None
+        stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
+                 "t_wall_sqp_fused": t_call, "t_wall_sqp_merit": t_merit, "fused": True,
+                 "exact_hessian_iterations": exact_iters}
+        return w, lam_x, lam_g, success, status, it, cost, stats
+
     def solve(self, p, guess_states, guess_inputs, bounds, duals=None) -> tuple[Plan, Raw]:
-        nlp, opt = self.nlp, self.options
+        nlp = self.nlp
         t_start = time.perf_counter()
         p = np.asarray(p, dtype=float)
         lbx, ubx = nlp.convert_bounds(bounds)
@@ -242,6 +399,26 @@ class SqpBackend:
         else:
             lam_x, lam_g = np.asarray(duals[0], dtype=float), np.asarray(duals[1], dtype=float)
         rti = self.one_iteration and duals is not None
+        if self.fused is not None:
+            w, lam_x, lam_g, success, status, it, cost, stats = self._solve_fused(p, w, lam_x, lam_g, lbx, ubx, rti, t_start)
+        else:
+            w, lam_x, lam_g, success, status, it, cost, stats = self._solve_separate(p, w, lam_x, lam_g, lbx, ubx, rti,
+                                                                                     t_start)
+        x_init = self.problem.split_parameters(p)[0]
+        states, inputs = nlp.unpack(w, x_init)
+        success = success and bool(np.all(np.isfinite(w)))
+        elapsed = time.perf_counter() - t_start
+        # the iterate's cost (after the timer when the step did not compute it)
+        cost = float(self.nlp.merit(w, p)[0]) if cost is None else cost
+        self.last_stats = {**stats, "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name}
+        plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
+                    iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
+        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
+        return plan, raw
+
+    def _solve_separate(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
+        """The SQP iterations through the compiled linearisation and CasADi's QP call."""
+        nlp, opt = self.nlp, self.options
         max_iter = 1 if rti else opt.max_iter
         t_lin = t_qp = t_merit = 0.0
         qp_iters, qp_status, status, qp_failures = 0, "", "failed", 0
@@ -318,16 +495,7 @@ class SqpBackend:
                 out = self.nlp.linearise(w, p, lam_g)
                 t_lin += time.perf_counter() - t0
             it += 1
-        x_init = self.problem.split_parameters(p)[0]
-        states, inputs = nlp.unpack(w, x_init)
-        success = success and bool(np.all(np.isfinite(w)))
-        elapsed = time.perf_counter() - t_start
-        # the iterate's cost (after the timer: an RTI step does not need it)
-        cost = float(out[4]) if out is not None else float(self.nlp.merit(w, p)[0])
-        self.last_stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
-                           "t_wall_sqp_linearise": t_lin, "t_wall_sqp_qp": t_qp, "t_wall_sqp_merit": t_merit,
-                           "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name}
-        plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
-                    iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
-        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
-        return plan, raw
+        cost = float(out[4]) if out is not None else None
+        stats = {"sqp_iterations": it, "qp_iterations": qp_iters, "qp_status": qp_status, "qp_failures": qp_failures,
+                 "t_wall_sqp_linearise": t_lin, "t_wall_sqp_qp": t_qp, "t_wall_sqp_merit": t_merit, "fused": False}
+        return w, lam_x, lam_g, success, status, it, cost, stats
