@@ -105,6 +105,13 @@ class EllipseCollision:
     #: NLP rows per slot and node
     n_rows = 1
 
+    def reach(self, p) -> tuple[float, float]:
+        """``(ahead, beside)`` [m]: how close the ego centre may come to a numeric slot's obstacle
+        centre along the road (at the obstacle's centre line, ``zeta = 0``) and across it (at its
+        centre, heading 0) under this model's rows: the ellipse's ``dl`` and ``dw``."""
+        o = self.unpack(p)
+        return float(o["dl"]), float(o["dw"])
+
     def rows(self, node, s, y_e, psi, zeta, ts: float) -> list:
         """The slot's NLP rows at one node (``psi``, the body heading, unused: the ego is a point)."""
         return [self.row(node, s, y_e, zeta, ts)]
@@ -225,6 +232,12 @@ class CircleCollision:
         """A numeric slot's :data:`CIRCLE_NODE_FIELDS` at node ``k`` (an index, or a slice: arrays)."""
         p = np.asarray(p, dtype=float).ravel()
         return {**COLLISION.node(p[:-1], k), "c": p[-1]}
+
+    def reach(self, p) -> tuple[float, float]:
+        """``(ahead, beside)`` [m] as :meth:`EllipseCollision.reach`: ``dl`` plus the outermost
+        circle's offset ``(n - 1) c`` along the road, ``dw`` across it (heading 0)."""
+        o = self.unpack(p)
+        return float(o["dl"] + (self.n_circles - 1) * o["c"]), float(o["dw"])
 
     def offsets(self, c):
         """The circles' centre offsets along the body [m] for half-spacing ``c``."""

@@ -74,7 +74,9 @@ class PlannerConfig:
         F9) or ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
         outside a super-ellipse that contains the obstacle's rectangle; :mod:`ltplan.collision`).
     collision_circles: number of circles covering the ego's body (``circles`` only), 1 to
-        :data:`MAX_COLLISION_CIRCLES`.
+        :data:`MAX_COLLISION_CIRCLES`; default 6, the fewest whose side over-approximation
+        (0.13 m for the SUV, 0.22 m with 4) lets the SUV through a 2.5 m gap between two cars
+        with the 0.15 m buffer on each (docs/model.md, "Collision models").
     road_bound: ``centre`` (the paper's 8j: the centre's y_e within the road less half the
         width) or ``corners`` (the body's four corners at its heading within the road edges).
     constraints: ``hard`` or ``soft``: the road-corner, collision, ``|a_y|`` and wheel-load rows
@@ -85,6 +87,9 @@ class PlannerConfig:
         corners, the collision value, ``a_y / a_y,max``, ``F_z / F_z,static``) [-]; exact (the
         soft NLP has the hard one's solution whenever that exists) when above the largest
         multiplier of those rows (docs/model.md, "Soft constraints", for how it was chosen).
+    blocked_road_stop: brake to a stop in front of static obstacles that leave no lateral room
+        under the collision model, also beyond the horizon (:mod:`ltplan.blocking`,
+        :meth:`ltplan.planner.Planner.blocked_braking`); off: only the NLP and its fallbacks act.
     """
 
     model: str = "double_track"
@@ -100,10 +105,11 @@ class PlannerConfig:
     formulation: str = "consistent"
     min_wheel_load_fraction: float = 0.1
     collision: str = "circles"
-    collision_circles: int = 4
+    collision_circles: int = 6
     road_bound: str = "corners"
     constraints: str = "hard"
     slack_weight: float = 1e5
+    blocked_road_stop: bool = True
 
     def __post_init__(self) -> None:
         from .models import planner_name  # the registry knows the model names and aliases
@@ -139,6 +145,8 @@ class PlannerConfig:
         w = self.slack_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
             raise InputError("", "slack_weight", "must be a positive number", w)
+        if not isinstance(self.blocked_road_stop, bool):
+            raise InputError("", "blocked_road_stop", "must be true or false", self.blocked_road_stop)
 
 
 @dataclass(frozen=True)

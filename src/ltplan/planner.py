@@ -11,6 +11,13 @@ start the NLP cannot represent). It falls back, in order, to
    while a simple feedback holds the lane centre, simulated with the planner's own model over
    the horizon; the warm start is reset, so the next step solves cold.
 
+Before solving, the planner looks beyond its horizon for a blocked road (:mod:`ltplan.blocking`:
+static obstacles side by side leaving no room under its collision model). Once stopping in front
+of one needs ``BLOCKED_BRAKE_MU`` x mu g, it brakes to a stop there with the emergency law at the
+deceleration that stops it in front (:meth:`Planner.blocked_braking`), flagged as an emergency
+plan with its own status; the NLP alone would see the cars only once its horizon reaches them,
+too late from high speed (39 m for N = 13 at 30 m/s).
+
 Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the result
 (:attr:`PlanResult.fallback`: 0 none, 1 shifted plan, 2 emergency plan) and logged (logger
 ``ltplan.planner``, level INFO). A successful solve ends the fallback chain.
@@ -31,6 +38,7 @@ import numpy as np
 
 from .config import PlannerConfig, SolverOptions
 from .constants import G
+from .blocking import blocked_distance
 from .interrupts import InterruptLatch
 from .models import planner_traits
 from .models.parameters import vehicle_vector
@@ -55,6 +63,11 @@ EMERGENCY_FRICTION_USE = 0.95
 EMERGENCY_K_Y = 0.6
 EMERGENCY_K_PSI = 2.5
 EMERGENCY_MAX_HEADING_RAD = 0.3
+#: A blocked road ahead (ltplan.blocking): braking starts once stopping in front of it needs this
+#: fraction of mu g ...
+BLOCKED_BRAKE_MU = 0.4
+#: ... and stops the ego centre this far [m] before the collision model's reach.
+BLOCKED_MARGIN_M = 1.0
 #: A measured speed this little below V_MIN_NLP_MPS (integration round-off) is raised to it.
 V_MIN_TOLERANCE_MPS = 1e-3
 #: Guess nodes inside an obstacle ellipse and closer than this fraction of its half-width ``dw``
@@ -133,6 +146,9 @@ class Planner:
         self.budget_overruns = 0
         #: solves whose plan relaxed a soft constraint by more than SLACK_TOL
         self.slack_steps = 0
+        #: steps that braked for a blocked road ahead (blocked_braking), and whether it is braking
+        self.blocked_steps = 0
+        self._braking_for_block = False
 
     def reset(self) -> None:
         """Forget the warm start (next step starts cold)."""
@@ -198,10 +214,12 @@ class Planner:
         return out
 
     # -- emergency plan -----------------------------------------------------------------------
-    def emergency_input(self, x: np.ndarray, u_prev: np.ndarray, kappa: float, y_ref: float) -> np.ndarray:
+    def emergency_input(self, x: np.ndarray, u_prev: np.ndarray, kappa: float, y_ref: float,
+                        decel_mps2: float | None = None) -> np.ndarray:
         """One input of the emergency law at state ``x``: brake, hold the lane centre ``y_ref``.
 
-        Longitudinal: decelerate at ``EMERGENCY_DECEL_MU`` mu g, less near standstill so that the
+        Longitudinal: decelerate at ``decel_mps2`` [m/s^2] (default ``EMERGENCY_DECEL_MU`` mu g,
+        never more), less near standstill so that the
         speed reaches 0 at the end of a sample instead of going negative. Lateral: a yaw-rate
         command from the heading and lane errors (plus the road curvature), limited so that
         braking and lateral acceleration together use at most ``EMERGENCY_FRICTION_USE`` of the
@@ -211,8 +229,9 @@ class Planner:
         mu_g = veh.mu * G
         v = max(float(x[mod.ix("v")]), 0.0)
         psi_e, y_e, zeta = float(x[mod.ix("psi_e")]), float(x[mod.ix("y_e")]), float(x[mod.ix("zeta")])
-        a_brake = min(EMERGENCY_DECEL_MU * mu_g, v / ts)
-        a_lat_max = math.sqrt(max(EMERGENCY_FRICTION_USE**2 - EMERGENCY_DECEL_MU**2, 0.0)) * mu_g
+        decel = EMERGENCY_DECEL_MU * mu_g if decel_mps2 is None else min(max(decel_mps2, 0.0), EMERGENCY_DECEL_MU * mu_g)
+        a_brake = min(decel, v / ts)
+        a_lat_max = math.sqrt(max(EMERGENCY_FRICTION_USE**2 - (decel / mu_g)**2, 0.0)) * mu_g
         u = np.zeros(mod.nu)
         # lateral: desired yaw rate, mapped to the model's lateral input within its limits
         v_fb = max(v, 1.0)
@@ -229,9 +248,10 @@ class Planner:
         return u
 
     def emergency_plan(self, x0: np.ndarray, u_prev: np.ndarray, road: Road, y_ref: float,
-                       status: str = "emergency plan") -> Plan:
-        """The emergency plan from ``x0`` (absolute s): :meth:`emergency_input` applied in closed
-        loop to the planner's own model over the horizon (speed clipped at 0)."""
+                       status: str = "emergency plan", decel_mps2: float | None = None) -> Plan:
+        """The emergency plan from ``x0`` (absolute s): :meth:`emergency_input` (braking at
+        ``decel_mps2`` [m/s^2], default its own) applied in closed loop to the planner's own
+        model over the horizon (speed clipped at 0)."""
         mod, N = self.model, self.config.horizon
         iv, izeta = mod.ix("v"), mod.ix("zeta")
         states = np.zeros((N + 1, mod.nx))
@@ -243,7 +263,7 @@ class Planner:
         u_before = np.asarray(u_prev, dtype=float)
         for k in range(N):
             kappa = float(road.kappa(x[mod.ix("s")]))
-            u = self.emergency_input(x, u_before, kappa, y_ref)
+            u = self.emergency_input(x, u_before, kappa, y_ref, decel_mps2)
             x_next = np.asarray(self._step_fn(x, u, kappa)).ravel()
             if not np.all(np.isfinite(x_next)):  # keep the plan finite: hold the last state
                 x_next = x.copy()
@@ -263,6 +283,29 @@ class Planner:
         times = cfg.ts_s * np.arange(cfg.horizon + 1)
         rows = [col.parameters(o, veh.length_m, veh.width_m, cfg.y_buffer_m, s_ego, times) for o in obstacles]
         return np.array(rows, dtype=float).reshape(-1, col.slot_size(cfg.horizon + 1))
+
+    def blocked_braking(self, x0: np.ndarray, obstacles: list[Obstacle], y_bounds: tuple[float, float]) -> float | None:
+        """The deceleration [m/s^2] that stops the ego (state ``x0``, absolute s) ``BLOCKED_MARGIN_M``
+        before a blocked road ahead (:func:`ltplan.blocking.blocked_distance` under this planner's
+        collision model), capped at ``EMERGENCY_DECEL_MU`` mu g; ``None`` while no braking is
+        needed: nothing blocks, or stopping needs less than ``BLOCKED_BRAKE_MU`` mu g and braking
+        has not begun (once begun it goes on while the road stays blocked)."""
+        if not self.config.blocked_road_stop or not obstacles:
+            return None
+        mod = self.model
+        s_ego = float(x0[mod.ix("s")])
+        slots = self.obstacle_parameters(obstacles, s_ego)
+        d = blocked_distance(obstacles, slots, self.problem.collision, s_ego, self.vehicle.length_m, y_bounds)
+        if not math.isfinite(d):
+            self._braking_for_block = False
+            return None
+        d -= BLOCKED_MARGIN_M
+        v, mu_g = max(float(x0[mod.ix("v")]), 0.0), self.vehicle.mu * G
+        need = v * v / (2.0 * d) if d > 0 else math.inf
+        if need < BLOCKED_BRAKE_MU * mu_g and not self._braking_for_block:
+            return None
+        self._braking_for_block = True
+        return min(need, EMERGENCY_DECEL_MU * mu_g)
 
     def step(self, x: np.ndarray, u_prev: np.ndarray, obstacles: list[Obstacle], road: Road,
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:
@@ -302,6 +345,16 @@ class Planner:
         if shifted is None:  # no previous plan: the fallback holds the previous input
             shifted = self._cold_guess(x0)
             shifted[1][:] = u_prev
+        decel = self.blocked_braking(x0, obstacles, y_bounds) if finite_state else None
+        if decel is not None:  # a blocked road ahead: brake to a stop in front of it
+            plan = self.emergency_plan(x0, u_prev, road, y_ref, decel_mps2=decel,
+                                       status=f"road blocked ahead: braking to a stop at {decel:.2f} m/s^2")
+            self.reset()
+            self.consecutive_failures = 0
+            self.blocked_steps += 1
+            self.fallback_counts["emergency"] += 1
+            log.info("step %d: road blocked ahead; braking at %.2f m/s^2", self.n_steps, decel)
+            return PlanResult(plan=plan, solved=None, fallback=FALLBACK_EMERGENCY)
         solved: Plan | None = None
         raw: dict | None = None
         if not finite_state:
