@@ -7,7 +7,8 @@ looks further: it takes the obstacles that are at rest, or that their prediction
 within :data:`REST_WITHIN_S` (a braking lead car, at the place it stops), groups those ahead into
 clusters (longitudinal gaps shorter than the ego's length), and calls a cluster blocking when the lateral room the collision model leaves
 beside its members (:meth:`~ltplan.collision.EllipseCollision.reach`, heading 0) does not
-contain any ego-centre position within the road bounds. The planner then brakes to a stop in
+contain any ego-centre position within the road bounds; the ego must stop in front of the member
+that closes the last room (the members before it leave room beside them). The planner then brakes to a stop in
 front of it (:meth:`ltplan.planner.Planner.blocked_braking`).
 """
 
@@ -89,6 +90,8 @@ def blocked_distance(obstacles, slots, collision, s_ego_m: float, ego_length_m: 
             cluster.append(members[i])
             end = max(end, members[i][1])
             i += 1
-        if free_width([m[3] for m in cluster], y_bounds) < MIN_FREE_WIDTH_M:
-            best = min(best, min(m[2] for m in cluster) - s_ego_m)
+        for k in range(len(cluster)):  # the member (by its rear) that closes the last room
+            if free_width([m[3] for m in cluster[:k + 1]], y_bounds) < MIN_FREE_WIDTH_M:
+                best = min(best, cluster[k][2] - s_ego_m)
+                break
     return best
