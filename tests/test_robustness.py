@@ -365,7 +365,8 @@ def test_blocked_road_new_planner_stops_and_says_so_in_the_summary(wall_cli_run)
     _check_stopped_before_wall(data["s"], data["speed"], clear, sm["outcome"])
     assert sm["collision"] is False and sm["steps"] == len(data["t"]) < 200
     assert sm["fallback_counts"]["emergency"] >= 1 and data["fallback"][-1] == FALLBACK_EMERGENCY
-    assert sm["fallback_counts"]["shifted"] >= 1
+    # the stop is the blocked-road braking (Planner.blocked_braking), logged as emergency plans
+    assert any(str(st).startswith("road blocked ahead") for st in data["status"])
     assert set(np.unique(data["fallback"])) <= {FALLBACK_NONE, FALLBACK_SHIFTED, FALLBACK_EMERGENCY}
 
 
