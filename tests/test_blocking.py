@@ -134,3 +134,23 @@ def test_the_suv_passes_a_25_m_gap_with_the_default_six_circles_and_stops_with_f
     assert six.rows[-1]["s"] > 70.0
     four = simulate(_gap(suv, 4))
     assert four.outcome == OUTCOME_STOPPED and not four.collided, four.outcome
+
+
+def test_blocked_braking_starts_when_the_horizon_reaches_the_stop_point(suv):
+    """At 15 m/s stopping in 30 m needs 3.75 m/s^2 < 0.4 mu g: no braking yet with N = 13
+    (19.5 m of horizon), but with N = 25 (37.5 m) the NLP would see a road it cannot pass, so
+    the planner brakes now (before, the N = 25 planners failed their solves there at the budget)."""
+    from ltplan.planner import BLOCKED_MARGIN_M, Planner
+
+    cars = [_car(f"car {i}", 0.0, y) for i, y in enumerate((-0.6, 1.75, 4.1))]
+    decel = {}
+    for n in (13, 25):
+        planner = Planner(suv, PlannerConfig(model="kinematic", horizon=n, max_obstacles=3))
+        ahead, _ = planner.problem.collision.reach(planner.obstacle_parameters(cars[:1], 0.0)[0])
+        mod = planner.model
+        x = np.zeros(mod.nx)
+        x[mod.ix("s")] = -(ahead + BLOCKED_MARGIN_M + 30.0)  # 30 m before the stop point
+        x[mod.ix("v")] = x[mod.ix("zeta")] = 15.0
+        decel[n] = planner.blocked_braking(x, cars, _centre_bounds(suv))
+    assert decel[13] is None
+    assert decel[25] == pytest.approx(15.0**2 / (2 * 30.0))

@@ -13,7 +13,7 @@ start the NLP cannot represent). It falls back, in order, to
 
 Before solving, the planner looks beyond its horizon for a blocked road (:mod:`ltplan.blocking`:
 static obstacles side by side leaving no room under its collision model). Once stopping in front
-of one needs ``BLOCKED_BRAKE_MU`` x mu g, it brakes to a stop there with the emergency law at the
+of one needs ``BLOCKED_BRAKE_MU`` x mu g (or the horizon reaches it), it brakes to a stop there with the emergency law at the
 deceleration that stops it in front (:meth:`Planner.blocked_braking`), flagged as an emergency
 plan with its own status; the NLP alone would see the cars only once its horizon reaches them,
 too late from high speed (39 m for N = 13 at 30 m/s).
@@ -288,8 +288,10 @@ class Planner:
         """The deceleration [m/s^2] that stops the ego (state ``x0``, absolute s) ``BLOCKED_MARGIN_M``
         before a blocked road ahead (:func:`ltplan.blocking.blocked_distance` under this planner's
         collision model), capped at ``EMERGENCY_DECEL_MU`` mu g; ``None`` while no braking is
-        needed: nothing blocks, or stopping needs less than ``BLOCKED_BRAKE_MU`` mu g and braking
-        has not begun (once begun it goes on while the road stays blocked)."""
+        needed: nothing blocks, or stopping needs less than ``BLOCKED_BRAKE_MU`` mu g, the stop
+        point lies beyond the horizon's reach at the current speed (``N T_s v``; within it the
+        NLP, which cannot plan past the blockage, only fails or crawls) and braking has not
+        begun (once begun it goes on while the road stays blocked)."""
         if not self.config.blocked_road_stop or not obstacles:
             return None
         mod = self.model
@@ -302,7 +304,9 @@ class Planner:
         d -= BLOCKED_MARGIN_M
         v, mu_g = max(float(x0[mod.ix("v")]), 0.0), self.vehicle.mu * G
         need = v * v / (2.0 * d) if d > 0 else math.inf
-        if need < BLOCKED_BRAKE_MU * mu_g and not self._braking_for_block:
+        # the NLP cannot plan past it: brake at the latest when the horizon reaches it
+        seen = d <= self.config.horizon * self.config.ts_s * max(v, V_MIN_NLP_MPS)
+        if need < BLOCKED_BRAKE_MU * mu_g and not seen and not self._braking_for_block:
             return None
         self._braking_for_block = True
         return min(need, EMERGENCY_DECEL_MU * mu_g)
