@@ -1,7 +1,7 @@
 """A blocked road ahead (ltplan.blocking and Planner.blocked_braking): where obstacles come to
 rest, when their cluster leaves no room under the collision model, and, in closed loop, a stop
 without collision in front of cars across both lanes at 30 m/s that an N = 13 horizon sees only
-inside its stopping distance; and the SUV through a 2.5 m gap with the 6-circle cover."""
+inside its stopping distance; and the SUV through a 2.5 m gap with a 6-circle cover."""
 
 from __future__ import annotations
 
@@ -127,13 +127,15 @@ def _gap(suv, n_circles: int) -> Scenario:
                     solver=SolverOptions(max_cpu_time_s=0.5))
 
 
-def test_the_suv_passes_a_25_m_gap_with_the_default_six_circles_and_stops_with_four(suv):
-    assert PlannerConfig().collision_circles == 6
+def test_the_suv_passes_a_25_m_gap_with_six_circles_and_stops_in_front_with_four(suv):
+    """2.5 m between two cars: passable for the SUV with 6 circles (needs 2.46 m), not with the
+    default 4 (needs 2.65 m), where the blocked-road braking stops it in front without failed solves."""
     six = simulate(_gap(suv, 6))
     assert six.outcome == OUTCOME_COMPLETED and not six.collided, six.outcome
     assert six.rows[-1]["s"] > 70.0
     four = simulate(_gap(suv, 4))
     assert four.outcome == OUTCOME_STOPPED and not four.collided, four.outcome
+    assert all(r["status"].startswith("road blocked ahead") for r in four.rows if r["fallback"])
 
 
 def test_blocked_braking_starts_when_the_horizon_reaches_the_stop_point(suv):

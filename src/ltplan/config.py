@@ -74,9 +74,10 @@ class PlannerConfig:
         F9) or ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
         outside a super-ellipse that contains the obstacle's rectangle; :mod:`ltplan.collision`).
     collision_circles: number of circles covering the ego's body (``circles`` only), 1 to
-        :data:`MAX_COLLISION_CIRCLES`; default 6, the fewest whose side over-approximation
-        (0.13 m for the SUV, 0.22 m with 4) lets the SUV through a 2.5 m gap between two cars
-        with the 0.15 m buffer on each (docs/model.md, "Collision models").
+        :data:`MAX_COLLISION_CIRCLES`; default 4 (side over-approximation 0.22 m for the SUV).
+        6 is the fewest that lets the SUV through a 2.5 m gap between two cars with the 0.15 m
+        buffer on each (0.13 m), but with 6-8 the particle planner braked behind a stopped car in
+        a 100 m curve (docs/model.md, "Collision models"), so 4 stays the default.
     road_bound: ``centre`` (the paper's 8j: the centre's y_e within the road less half the
         width) or ``corners`` (the body's four corners at its heading within the road edges).
     constraints: ``hard`` or ``soft``: the road-corner, collision, ``|a_y|`` and wheel-load rows
@@ -105,7 +106,7 @@ class PlannerConfig:
     formulation: str = "consistent"
     min_wheel_load_fraction: float = 0.1
     collision: str = "circles"
-    collision_circles: int = 6
+    collision_circles: int = 4
     road_bound: str = "corners"
     constraints: str = "hard"
     slack_weight: float = 1e5

@@ -13,10 +13,10 @@ start the NLP cannot represent). It falls back, in order, to
 
 Before solving, the planner looks beyond its horizon for a blocked road (:mod:`ltplan.blocking`:
 static obstacles side by side leaving no room under its collision model). Once stopping in front
-of one needs ``BLOCKED_BRAKE_MU`` x mu g (or the horizon reaches it), it brakes to a stop there with the emergency law at the
-deceleration that stops it in front (:meth:`Planner.blocked_braking`), flagged as an emergency
-plan with its own status; the NLP alone would see the cars only once its horizon reaches them,
-too late from high speed (39 m for N = 13 at 30 m/s).
+of one needs ``BLOCKED_BRAKE_MU`` x mu g, or the horizon reaches it, it brakes to a stop there
+with the emergency law at the deceleration that stops it in front (:meth:`Planner.blocked_braking`),
+flagged as an emergency plan with its own status; the NLP alone would see the cars only once its
+horizon reaches them, too late from high speed (39 m for N = 13 at 30 m/s).
 
 Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the result
 (:attr:`PlanResult.fallback`: 0 none, 1 shifted plan, 2 emergency plan) and logged (logger
@@ -36,9 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blocking import blocked_distance
 from .config import PlannerConfig, SolverOptions
 from .constants import G
-from .blocking import blocked_distance
 from .interrupts import InterruptLatch
 from .models import planner_traits
 from .models.parameters import vehicle_vector
@@ -229,7 +229,9 @@ class Planner:
         mu_g = veh.mu * G
         v = max(float(x[mod.ix("v")]), 0.0)
         psi_e, y_e, zeta = float(x[mod.ix("psi_e")]), float(x[mod.ix("y_e")]), float(x[mod.ix("zeta")])
-        decel = EMERGENCY_DECEL_MU * mu_g if decel_mps2 is None else min(max(decel_mps2, 0.0), EMERGENCY_DECEL_MU * mu_g)
+        decel = EMERGENCY_DECEL_MU * mu_g
+        if decel_mps2 is not None:
+            decel = min(max(float(decel_mps2), 0.0), decel)
         a_brake = min(decel, v / ts)
         a_lat_max = math.sqrt(max(EMERGENCY_FRICTION_USE**2 - (decel / mu_g)**2, 0.0)) * mu_g
         u = np.zeros(mod.nu)
