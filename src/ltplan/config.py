@@ -76,7 +76,10 @@ class PlannerConfig:
         F9) or ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
         outside a super-ellipse that contains the obstacle's rectangle; :mod:`ltplan.collision`).
     collision_circles: number of circles covering the ego's body (``circles`` only), 1 to
-        :data:`MAX_COLLISION_CIRCLES`.
+        :data:`MAX_COLLISION_CIRCLES`; default 4 (side over-approximation 0.22 m for the SUV).
+        6 is the fewest that lets the SUV through a 2.5 m gap between two cars with the 0.15 m
+        buffer on each (0.13 m), but with 6-8 the particle planner braked behind a stopped car in
+        a 100 m curve (docs/model.md, "Collision models"), so 4 stays the default.
     road_bound: ``centre`` (the paper's 8j: the centre's y_e within the road less half the
         width) or ``corners`` (the body's four corners at its heading within the road edges).
     constraints: ``hard`` or ``soft``: the road-corner, collision, ``|a_y|`` and wheel-load rows
@@ -87,6 +90,9 @@ class PlannerConfig:
         corners, the collision value, ``a_y / a_y,max``, ``F_z / F_z,static``) [-]; exact (the
         soft NLP has the hard one's solution whenever that exists) when above the largest
         multiplier of those rows (docs/model.md, "Soft constraints", for how it was chosen).
+    blocked_road_stop: brake to a stop in front of static obstacles that leave no lateral room
+        under the collision model, also beyond the horizon (:mod:`ltplan.blocking`,
+        :meth:`ltplan.planner.Planner.blocked_braking`); off: only the NLP and its fallbacks act.
     """
 
     model: str = "double_track"
@@ -106,6 +112,7 @@ class PlannerConfig:
     road_bound: str = "corners"
     constraints: str = "hard"
     slack_weight: float = 1e5
+    blocked_road_stop: bool = True
 
     def __post_init__(self) -> None:
         from .models import planner_name  # the registry knows the model names and aliases
@@ -141,6 +148,8 @@ class PlannerConfig:
         w = self.slack_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
             raise InputError("", "slack_weight", "must be a positive number", w)
+        if not isinstance(self.blocked_road_stop, bool):
+            raise InputError("", "blocked_road_stop", "must be true or false", self.blocked_road_stop)
 
 
 @dataclass(frozen=True)
