@@ -242,3 +242,26 @@ def test_segments_road_is_the_chain_of_its_pieces():
     assert sc.road.length_m == pytest.approx(480.0)
     assert sc.road.kappa(100.0) == pytest.approx(0.006667) and sc.road.kappa(250.0) == pytest.approx(-0.006667)
     assert sc.road.kappa(20.0) == 0.0 and sc.road.kappa(400.0) == 0.0
+
+
+def test_ltplan_suite_takes_the_constraint_handling_and_the_circle_count(tmp_path, monkeypatch):
+    """``--constraints`` and ``--collision-circles`` reach the planner that runs (the default: the
+    scenario's own settings), and a bad circle count is one message naming the field."""
+    import ltplan.runner
+
+    built = []
+    real = ltplan.runner.build_planner
+
+    def spy(scenario, **kw):
+        built.append(scenario.planner)
+        return real(scenario, **kw)
+
+    monkeypatch.setattr(ltplan.runner, "build_planner", spy)
+    for extra in (["--constraints", "soft", "--collision-circles", "6"], []):
+        status, out, err = _cli("suite", "--scenarios", "static_car_15mps", "--planners", "particle", "--horizons",
+                                "8", "--json", "--out", str(tmp_path / str(len(extra))), *extra)
+        assert json.loads(out)["rows"][0]["outcome"], err
+    assert [(c.constraints, c.collision_circles) for c in built] == [("soft", 6), ("hard", 4)]
+    status, out, err = _cli("suite", "--scenarios", "static_car_15mps", "--collision-circles", "0",
+                            "--out", str(tmp_path / "bad"))
+    assert status == 2 and "collision_circles" in err and "Traceback" not in err

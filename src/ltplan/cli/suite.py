@@ -42,6 +42,10 @@ def add_parser(subparsers) -> None:
     from ..solvers import available_solvers
 
     p.add_argument("--solver", choices=available_solvers(), default="ipopt", help="solver back end (default ipopt)")
+    p.add_argument("--constraints", choices=("hard", "soft"), default=None,
+                   help="the planners' constraint handling (default: each scenario's, hard unless it says)")
+    p.add_argument("--collision-circles", type=int, default=None, metavar="K",
+                   help="circles covering the ego's body in the circle collision model (default: each scenario's, 4)")
     p.add_argument("--json", action="store_true", help="print the rows and totals as JSON instead of the table")
     p.add_argument("--list", action="store_true", help="list the suite's scenarios and their expectations, and exit")
     add_out_option(p, "suite-out")
@@ -80,6 +84,8 @@ def cmd_suite(args: argparse.Namespace) -> int:
     from ..suite import run_case, suite_files, table_rows, totals
 
     models = _check(args)
+    changes = {k: v for k, v in (("constraints", args.constraints), ("collision_circles", args.collision_circles))
+               if v is not None}
     files = suite_files(args.scenarios)
     out = make_out_dir(args.out)
     cases = [(path, m, n) for m in models for n in args.horizons for path in files]
@@ -89,7 +95,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
     rows, t0 = [], time.perf_counter()
     for i, (path, model, horizon) in enumerate(cases, 1):
         say(f"  [{i}/{len(cases)}] {path.stem}, {model} N = {horizon} ...", end=" ", flush=True)
-        row = run_case(path, model, horizon, out, codegen=args.codegen, solver=args.solver)
+        row = run_case(path, model, horizon, out, planner_changes=changes, codegen=args.codegen, solver=args.solver)
         rows.append(row)
         say(f"{row['outcome']} ({'met' if row['met'] else 'NOT met: ' + row['why']}) in {row['wall_s']:.0f} s",
             flush=True)

@@ -72,17 +72,19 @@ def verdict(expected: str, summary: dict) -> tuple[bool, str]:
     return False, f"no expectation ({expected!r})"
 
 
-def run_case(path: Path, model: str, horizon: int, out_dir: Path, progress=None, **solver_changes) -> dict:
+def run_case(path: Path, model: str, horizon: int, out_dir: Path, progress=None, planner_changes: dict | None = None,
+             **solver_changes) -> dict:
     """Run the suite scenario ``path`` through planner ``model`` with ``horizon`` into ``out_dir``
     (CSV, plan file, summary; no plots) and return its table row (keys of :data:`COLUMNS`, plus
-    ``why``, ``csv``, ``summary`` and ``wall_s``). ``solver_changes``: e.g. ``codegen=True``."""
+    ``why``, ``csv``, ``summary`` and ``wall_s``). ``planner_changes``: PlannerConfig fields,
+    e.g. ``{"constraints": "soft"}``; ``solver_changes``: e.g. ``codegen=True``."""
     import time
 
     from ..runner import build_planner, run_label, run_to_dir
     from ..scenario import load_scenario
 
     t0 = time.perf_counter()
-    scenario = load_scenario(path).with_planner(model=model, horizon=horizon)
+    scenario = load_scenario(path).with_planner(model=model, horizon=horizon, **(planner_changes or {}))
     planner = build_planner(scenario, **solver_changes)
     label = run_label(scenario, planner.vehicle)
     result = run_to_dir(scenario, out_dir, label, progress=progress, plots=False, planner=planner)
