@@ -56,7 +56,11 @@ def test_the_suite_covers_the_issue_s_categories():
     assert min(speeds) == 10 and max(speeds) == 30
     assert {d.get("vehicle", {}).get("preset", "suv") for d in suite.values()} == {"suv", "sedan", "van"}
     assert {d.get("vehicle", {}).get("cg_height_factor", 1.0) for d in suite.values()} >= {0.9, 1.0, 1.1}
-    # narrow gaps: some just passable, some just not, for the vehicle that drives them
+    # narrow gaps: some just passable, some just not, for the vehicle that drives them with the
+    # planner's lateral buffer on each side (a gap of exactly width + 2 buffers leaves no room)
+    from ltplan.config import PlannerConfig
+
+    buffer = PlannerConfig().y_buffer_m
     widths = {v: tomllib.loads((HERE.parent / "src/ltplan/data/vehicles" / f"{v}.toml").read_text())["geometry"]["width_m"]
               for v in ("suv", "sedan", "van")}
     gaps = []
@@ -64,8 +68,8 @@ def test_the_suite_covers_the_issue_s_categories():
         if d["scenario"]["category"] == "narrow gap" and len(d.get("obstacle", [])) == 2:
             a, b = sorted(d["obstacle"], key=lambda o: o["y0_m"])
             gap = (b["y0_m"] - b["width_m"] / 2) - (a["y0_m"] + a["width_m"] / 2)
-            gaps.append((gap - widths[d["vehicle"]["preset"]], d["scenario"]["expected"]))
-    assert any(0 < g < 0.5 and e == "pass" for g, e in gaps) and any(-0.2 < g < 0 and e == "stop" for g, e in gaps)
+            gaps.append((gap - widths[d["vehicle"]["preset"]] - 2 * buffer, d["scenario"]["expected"]))
+    assert any(0 < g < 0.5 and e == "pass" for g, e in gaps) and any(-0.5 < g <= 0 and e == "stop" for g, e in gaps)
     assert all((g > 0) == (e == "pass") for g, e in gaps)
 
 
