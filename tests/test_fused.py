@@ -14,6 +14,7 @@ from ltplan.solvers import fused
 from ltplan.solvers.sqp import SqpBackend
 
 from test_solvers import _one_solve_problem
+from test_sqp import perturbed_start
 
 FUSED = SolverOptions(solver="sqp", codegen=True, hessian="auto")
 
@@ -81,11 +82,7 @@ def test_fused_rti_steps_converge_to_ipopts_optimum(kinematic, reference):
     rti = SqpBackend(prob, FUSED, one_iteration=True)
     assert rti.fused_rti is not None and rti.fused_rti.function.name_out()[-1] == "grad_lag"  # no trial point
     nlp = rti.nlp
-    w_opt = nlp.pack(reference.states, reference.inputs)
-    lbx, ubx = nlp.convert_bounds(bounds)
-    w = np.clip(w_opt + 0.05 * np.random.default_rng(3).standard_normal(w_opt.size), lbx, ubx)
-    st, inp = nlp.unpack(w, reference.states[0])
-    duals = (np.zeros(nlp.n_w), np.zeros(nlp.lbg.size))
+    w_opt, w, st, inp, duals = perturbed_start(nlp, reference.states, reference.inputs, bounds)
     dist = [np.linalg.norm(w - w_opt)]
     for _ in range(12):
         plan, raw = rti.solve(p, st, inp, bounds, duals)

@@ -81,12 +81,7 @@ def test_rti_on_hpipm_moves_toward_ipopts_optimum_and_converges(suv):
     rti = make_backend(prob, SolverOptions(solver="rti", qp_solver="hpipm"))
     assert rti.sqp is not None and rti.sqp.one_iteration
     nlp = rti.sqp.nlp
-    w_opt = nlp.pack(opt.states, opt.inputs)
-    rng = np.random.default_rng(3)
-    lbx, ubx = nlp.convert_bounds(bounds)
-    w = np.clip(w_opt + 0.05 * rng.standard_normal(w_opt.size), lbx, ubx)
-    st, inp = nlp.unpack(w, opt.states[0])
-    duals = (np.zeros(nlp.n_w), np.zeros(nlp.lbg.size))
+    w_opt, w, st, inp, duals = perturbed_start(nlp, opt.states, opt.inputs, bounds)
     dist = [np.linalg.norm(w - w_opt)]
     for _ in range(12):
         plan, raw = rti.solve(p, st, inp, bounds, duals)
@@ -121,3 +116,14 @@ def test_sqp_refuses_soft_constraints_with_a_clear_error():
     for options in (SolverOptions(solver="sqp"), SolverOptions(solver="rti", qp_solver="hpipm")):
         with pytest.raises(InputError, match="constraints"):
             make_backend(problem, options)
+
+
+def perturbed_start(nlp, states, inputs, bounds, seed: int = 3, scale: float = 0.05):
+    """A start near the optimum ``(states, inputs)`` of the stage-wise NLP ``nlp``: the packed
+    optimum ``w_opt`` plus ``scale`` x standard normal noise, clipped to the bounds; returns
+    ``(w_opt, w, guess states, guess inputs, zero duals)``."""
+    w_opt = nlp.pack(states, inputs)
+    lbx, ubx = nlp.convert_bounds(bounds)
+    w = np.clip(w_opt + scale * np.random.default_rng(seed).standard_normal(w_opt.size), lbx, ubx)
+    st, inp = nlp.unpack(w, states[0])
+    return w_opt, w, st, inp, (np.zeros(nlp.n_w), np.zeros(nlp.lbg.size))
