@@ -261,11 +261,15 @@ def test_ltplan_suite_takes_the_constraint_handling_and_the_circle_count(tmp_pat
         return real(scenario, **kw)
 
     monkeypatch.setattr(ltplan.runner, "build_planner", spy)
-    for extra in (["--constraints", "soft", "--collision-circles", "6"], []):
+    for extra in (["--constraints", "soft", "--collision-circles", "5"], []):  # (the scenario sets neither)
         status, out, err = _cli("suite", "--scenarios", "static_car_15mps", "--planners", "particle", "--horizons",
                                 "8", "--json", "--out", str(tmp_path / str(len(extra))), *extra)
         assert json.loads(out)["rows"][0]["outcome"], err
-    assert [(c.constraints, c.collision_circles) for c in built] == [("soft", 6), ("hard", 4)]
+    from ltplan.config import PlannerConfig
+
+    default = PlannerConfig()
+    assert [(c.constraints, c.collision_circles) for c in built] == [("soft", 5), (default.constraints,
+                                                                                   default.collision_circles)]
     status, out, err = _cli("suite", "--scenarios", "static_car_15mps", "--collision-circles", "0",
                             "--out", str(tmp_path / "bad"))
     assert status == 2 and "collision_circles" in err and "Traceback" not in err

@@ -171,7 +171,7 @@ class CircleCollision:
     (F12's stretch on ``dl`` as in the paper's ellipse). Conservative: the rows hold only if the
     body's rectangle misses the obstacle's grown by the buffer (``tests/test_collision.py`` samples
     it). Its over-approximation beside the obstacle (heading 0): ``r - W / 2 + SIDE_MARGIN_M``
-    (for the SUV, 4.8 m x 1.9 m: 0.22 m with 4 circles, the default; 0.13 m with 6). Frenet coordinates as in the ellipse:
+    (for the SUV, 4.8 m x 1.9 m: 0.22 m with 4 circles; 0.13 m with 6, the default). Frenet coordinates as in the ellipse:
     exact on a straight road.
 
     Slot layout: ``[dl, dw, active_0..active_N, s_0..s_N, y_0..y_N, c]``: the ellipse's entries at

@@ -76,10 +76,9 @@ class PlannerConfig:
         F9) or ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
         outside a super-ellipse that contains the obstacle's rectangle; :mod:`ltplan.collision`).
     collision_circles: number of circles covering the ego's body (``circles`` only), 1 to
-        :data:`MAX_COLLISION_CIRCLES`; default 4 (side over-approximation 0.22 m for the SUV).
-        6 is the fewest that lets the SUV through a 2.5 m gap between two cars with the 0.15 m
-        buffer on each (0.13 m), but with 6-8 the particle planner braked behind a stopped car in
-        a 100 m curve (docs/model.md, "Collision models"), so 4 stays the default.
+        :data:`MAX_COLLISION_CIRCLES`; default 6 (side over-approximation 0.13 m for the SUV,
+        0.22 m with 4): the fewest that lets the SUV through a 2.5 m gap between two cars with
+        the 0.15 m buffer on each (docs/model.md, "Collision models").
     road_bound: ``centre`` (the paper's 8j: the centre's y_e within the road less half the
         width) or ``corners`` (the body's four corners at its heading within the road edges).
     constraints: ``hard`` or ``soft``: the road-corner, collision, ``|a_y|`` and wheel-load rows
@@ -93,6 +92,11 @@ class PlannerConfig:
     blocked_road_stop: brake to a stop in front of static obstacles that leave no lateral room
         under the collision model, also beyond the horizon (:mod:`ltplan.blocking`,
         :meth:`ltplan.planner.Planner.blocked_braking`); off: only the NLP and its fallbacks act.
+    passing_restart: when the warm-started solution brakes below a fraction of the reference
+        speed with an obstacle in the horizon, solve once more from a guess that drives on at
+        the reference speed past the obstacles, and keep the cheaper solution
+        (:meth:`ltplan.planner.Planner._passing_restart`): the warm start can hold the NLP in the
+        local optimum of braking behind a car it could pass. Off in the paper's mode.
     """
 
     model: str = "double_track"
@@ -108,11 +112,12 @@ class PlannerConfig:
     formulation: str = "consistent"
     min_wheel_load_fraction: float = 0.1
     collision: str = "circles"
-    collision_circles: int = 4
+    collision_circles: int = 6
     road_bound: str = "corners"
     constraints: str = "hard"
     slack_weight: float = 1e5
     blocked_road_stop: bool = True
+    passing_restart: bool = True
 
     def __post_init__(self) -> None:
         from .models import planner_name  # the registry knows the model names and aliases
@@ -148,8 +153,9 @@ class PlannerConfig:
         w = self.slack_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
             raise InputError("", "slack_weight", "must be a positive number", w)
-        if not isinstance(self.blocked_road_stop, bool):
-            raise InputError("", "blocked_road_stop", "must be true or false", self.blocked_road_stop)
+        for name in ("blocked_road_stop", "passing_restart"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError("", name, "must be true or false", getattr(self, name))
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ so the fallback chain takes over at once. Steps over the budget are flagged (:at
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -74,6 +75,11 @@ V_MIN_TOLERANCE_MPS = 1e-3
 #: to its centre line are moved this fraction of ``dw`` off the centre line (see
 #: :meth:`Planner._push_out_of_obstacles`).
 PUSH_OUT_BAND = 0.25
+#: Passing restart (PlannerConfig.passing_restart): tried when the warm-started plan ends below
+#: this fraction of the reference speed with an obstacle in the horizon ...
+PASSING_RESTART_SPEED_FRACTION = 0.9
+#: ... and the step so far used less than this fraction of its time budget.
+PASSING_RESTART_BUDGET_FRACTION = 0.3
 #: A solve whose largest slack exceeds this [row units] counts as using slack (soft constraints).
 SLACK_TOL = 1e-4
 
@@ -146,6 +152,9 @@ class Planner:
         self.budget_overruns = 0
         #: solves whose plan relaxed a soft constraint by more than SLACK_TOL
         self.slack_steps = 0
+        self.passing_restarts = 0        # passing restarts tried ...
+        self.passing_restarts_taken = 0  # ... and the steps whose plan came from one
+        self._step_start = 0.0
         #: steps that braked for a blocked road ahead (blocked_braking), and whether it is braking
         self.blocked_steps = 0
         self._braking_for_block = False
@@ -212,6 +221,53 @@ class Planner:
             target = np.clip(y_o + side * PUSH_OUT_BAND * dw, y_bounds[0], y_bounds[1])
             out[1:, iy] = np.where(on_centre, target, out[1:, iy])
         return out
+
+    def _wants_passing_restart(self, solved: Plan, obstacles: np.ndarray, v_ref: float) -> bool:
+        """Whether to try :meth:`_passing_restart` after the warm-started solve ``solved``: on,
+        solved, ending below PASSING_RESTART_SPEED_FRACTION x ``v_ref`` [m/s] with an obstacle
+        slot active in the horizon, and time left (PASSING_RESTART_BUDGET_FRACTION of the budget)."""
+        if not (self.config.passing_restart and solved.success and v_ref > 0):
+            return False
+        if solved.states[-1, self.model.ix("v")] >= PASSING_RESTART_SPEED_FRACTION * v_ref:
+            return False
+        col = self.problem.collision
+        if not any(np.any(col.node(o, slice(1, None))["active"] > 0.5) for o in obstacles):
+            return False
+        return time.perf_counter() - self._step_start < PASSING_RESTART_BUDGET_FRACTION * self.budget_s
+
+    def _passing_restart(self, solved: Plan, raw: dict, x0_rel: np.ndarray, u_prev: np.ndarray, road: Road,
+                         s_ego: float, y_ref: float, v_ref: float, obstacles: np.ndarray,
+                         y_bounds: tuple[float, float], bounds) -> tuple[Plan, dict]:
+        """Solve once more from a guess that drives on at the reference speed (pushed off the
+        obstacles' centre lines as every guess is) and return the cheaper of that solution and
+        the warm-started one (``solved``, ``raw``); the returned plan's solve time is both solves'.
+
+        Warm-started from a plan that brakes behind a car, the NLP stays in that local optimum
+        even where the next lane is free; a guess that passes lets it find the other one."""
+        mod = self.model
+        x_guess = x0_rel.copy()
+        x_guess[mod.ix("v")] = max(float(x0_rel[mod.ix("v")]), v_ref)
+        states, inputs = self._cold_guess(x_guess)
+        states[0], inputs[0] = x0_rel, u_prev
+        states[:, mod.ix("s")] += s_ego
+        states = self._push_out_of_obstacles(states, obstacles, s_ego, y_bounds)
+        kappa_nodes = np.asarray(road.kappa(states[:, mod.ix("s")]), dtype=float)
+        states[:, mod.ix("s")] -= s_ego
+        p = self.problem.parameters(self.vehicle_p, x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obstacles, y_bounds,
+                                    (self.vehicle.length_m, self.vehicle.width_m))
+        raw = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in raw.items()}  # a back end may reuse buffers
+        solved = dataclasses.replace(solved, states=solved.states.copy(), inputs=solved.inputs.copy())
+        alt, alt_raw = self.backend.solve(p, states, inputs, bounds, None)
+        total = solved.solve_time_s + alt.solve_time_s
+        self.passing_restarts += 1
+        better = alt.success and np.isfinite(alt.cost) and alt.cost < solved.cost
+        if better:
+            self.passing_restarts_taken += 1
+            log.info("step %d: the passing restart's plan is cheaper (%.4g < %.4g)", self.n_steps, alt.cost,
+                     solved.cost)
+        chosen, chosen_raw = (alt, alt_raw) if better else (solved, raw)
+        chosen.solve_time_s = total
+        return chosen, chosen_raw
 
     # -- emergency plan -----------------------------------------------------------------------
     def emergency_input(self, x: np.ndarray, u_prev: np.ndarray, kappa: float, y_ref: float,
@@ -316,7 +372,7 @@ class Planner:
     def step(self, x: np.ndarray, u_prev: np.ndarray, obstacles: list[Obstacle], road: Road,
              y_ref: float, v_ref: float, y_bounds: tuple[float, float]) -> PlanResult:
         """Plan from state ``x`` (absolute s, x_t is reset to 0 here), timed against the budget."""
-        t0 = time.perf_counter()
+        t0 = self._step_start = time.perf_counter()
         result = self._step(x, u_prev, obstacles, road, y_ref, v_ref, y_bounds)
         result.step_time_s = time.perf_counter() - t0
         result.budget_overrun = result.step_time_s > self.budget_s
@@ -387,6 +443,9 @@ class Planner:
             try:
                 with latch:
                     solved, raw = self.backend.solve(p, rel_states, inputs, bounds, duals)
+                    if use_warm and self._wants_passing_restart(solved, obs, v_ref):
+                        solved, raw = self._passing_restart(solved, raw, x0_rel, u_prev, road, s_ego, y_ref, v_ref,
+                                                            obs, y_bounds, bounds)
             except Exception as exc:
                 latch.check()  # an interrupt that surfaced as another error
                 if not isinstance(exc, (RuntimeError, ValueError, ArithmeticError)):

@@ -43,9 +43,10 @@ PAPER_TIME_BUDGET_S = 5.0
 def paper_mode(scenario):
     """``scenario`` with the paper's planner: the load transfer from ``a_y = v_x r`` (F2) and no
     wheel-load rows (``formulation="paper"``), the paper's collision ellipse (F9), its lane bound
-    on the centre (8j) and hard constraints, and a time budget of PAPER_TIME_BUDGET_S."""
-    return scenario.with_planner(formulation="paper", collision="ellipse", road_bound="centre",
-                                 constraints="hard").with_solver(time_budget_s=PAPER_TIME_BUDGET_S)
+    on the centre (8j), hard constraints, the warm start alone (no passing restart), and a time
+    budget of PAPER_TIME_BUDGET_S."""
+    return scenario.with_planner(formulation="paper", collision="ellipse", road_bound="centre", constraints="hard",
+                                 passing_restart=False).with_solver(time_budget_s=PAPER_TIME_BUDGET_S)
 
 
 def run_paper(out_dir: Path, quick: bool = False, codegen: bool = True, progress: Progress = print,
