@@ -463,29 +463,12 @@ class SqpBackend:
                 out = None
                 break
             # l1 merit line search, the full step first (its linearisation is the next iteration's)
-            mu = max(mu, 1.1 * max(np.abs(lam_qp_g).max(initial=0.0), np.abs(lam_qp_x).max(initial=0.0)))
-            _, v1 = nlp.violation(g, w, lbx, ubx)
-            phi0, slope = f + mu * v1, float(grad @ d) - mu * v1
-            alpha, accepted = 1.0, False
             t0 = time.perf_counter()
             trial = self.nlp.linearise(w + d, p, lam_qp_g)
             t_lin += time.perf_counter() - t0
-            f1, g1 = float(trial[4]), np.asarray(trial[2]).ravel()
-            noise = MERIT_NOISE * max(1.0, abs(phi0))  # rounding in f and g near the solution
-            if f1 + mu * nlp.violation(g1, w + d, lbx, ubx)[1] <= phi0 + ARMIJO * slope + noise:
-                accepted = True
-            else:
-                while alpha > ALPHA_MIN:
-                    alpha *= BACKTRACK
-                    t0 = time.perf_counter()
-                    fa, ga = self.nlp.merit(w + alpha * d, p)
-                    t_merit += time.perf_counter() - t0
-                    if float(fa) + mu * nlp.violation(np.asarray(ga).ravel(), w + alpha * d, lbx, ubx)[1] \
-                            <= phi0 + ARMIJO * alpha * slope + noise:
-                        accepted = True
-                        break
-                if not accepted:  # take the smallest step anyway (no restoration phase)
-                    alpha = ALPHA_MIN
+            alpha, mu, tm = self._line_search(p, w, d, f, g, float(trial[4]), np.asarray(trial[2]).ravel(), grad,
+                                              lam_qp_x, lam_qp_g, lbx, ubx, mu)
+            t_merit += tm
             w = w + alpha * d
             lam_x, lam_g = lam_x + alpha * (lam_qp_x - lam_x), lam_g + alpha * (lam_qp_g - lam_g)
             if alpha == 1.0:
