@@ -222,6 +222,20 @@ class Planner:
             out[1:, iy] = np.where(on_centre, target, out[1:, iy])
         return out
 
+    def _guess_parameters(self, states: np.ndarray, x0_rel: np.ndarray, u_prev: np.ndarray, road: Road,
+                          s_ego: float, y_ref: float, v_ref: float, obstacles: np.ndarray,
+                          y_bounds: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The solver's guess from ``states`` (absolute s): pushed off the obstacles' centre lines
+        (:meth:`_push_out_of_obstacles`), s relative to ``s_ego``; and the NLP parameters for it
+        (the road's curvature taken at the guess's nodes, ``obstacles`` the numeric slots)."""
+        is_ = self.model.ix("s")
+        states = self._push_out_of_obstacles(states, obstacles, s_ego, y_bounds)  # a copy
+        kappa_nodes = np.asarray(road.kappa(states[:, is_]), dtype=float)
+        states[:, is_] -= s_ego
+        p = self.problem.parameters(self.vehicle_p, x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obstacles, y_bounds,
+                                    (self.vehicle.length_m, self.vehicle.width_m))
+        return states, p
+
     def _wants_passing_restart(self, solved: Plan, obstacles: np.ndarray, v_ref: float) -> bool:
         """Whether to try :meth:`_passing_restart` after the warm-started solve ``solved``: on,
         solved, ending below PASSING_RESTART_SPEED_FRACTION x ``v_ref`` [m/s] with an obstacle
@@ -250,11 +264,7 @@ class Planner:
         states, inputs = self._cold_guess(x_guess)
         states[0], inputs[0] = x0_rel, u_prev
         states[:, mod.ix("s")] += s_ego
-        states = self._push_out_of_obstacles(states, obstacles, s_ego, y_bounds)
-        kappa_nodes = np.asarray(road.kappa(states[:, mod.ix("s")]), dtype=float)
-        states[:, mod.ix("s")] -= s_ego
-        p = self.problem.parameters(self.vehicle_p, x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obstacles, y_bounds,
-                                    (self.vehicle.length_m, self.vehicle.width_m))
+        states, p = self._guess_parameters(states, x0_rel, u_prev, road, s_ego, y_ref, v_ref, obstacles, y_bounds)
         raw = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in raw.items()}  # a back end may reuse buffers
         solved = dataclasses.replace(solved, states=solved.states.copy(), inputs=solved.inputs.copy())
         alt, alt_raw = self.backend.solve(p, states, inputs, bounds, None)
@@ -342,19 +352,22 @@ class Planner:
         rows = [col.parameters(o, veh.length_m, veh.width_m, cfg.y_buffer_m, s_ego, times) for o in obstacles]
         return np.array(rows, dtype=float).reshape(-1, col.slot_size(cfg.horizon + 1))
 
-    def blocked_braking(self, x0: np.ndarray, obstacles: list[Obstacle], y_bounds: tuple[float, float]) -> float | None:
+    def blocked_braking(self, x0: np.ndarray, obstacles: list[Obstacle], y_bounds: tuple[float, float],
+                        slots: np.ndarray | None = None) -> float | None:
         """The deceleration [m/s^2] that stops the ego (state ``x0``, absolute s) ``BLOCKED_MARGIN_M``
         before a blocked road ahead (:func:`ltplan.blocking.blocked_distance` under this planner's
         collision model), capped at ``EMERGENCY_DECEL_MU`` mu g; ``None`` while no braking is
         needed: nothing blocks, or stopping needs less than ``BLOCKED_BRAKE_MU`` mu g, the stop
         point lies beyond the horizon's reach at the current speed (``N T_s v``; within it the
         NLP, which cannot plan past the blockage, only fails or crawls) and braking has not
-        begun (once begun it goes on while the road stays blocked)."""
+        begun (once begun it goes on while the road stays blocked). ``slots``: the obstacles'
+        numeric collision slots (:meth:`obstacle_parameters` at ``x0``), computed if not given."""
         if not self.config.blocked_road_stop or not obstacles:
             return None
         mod = self.model
         s_ego = float(x0[mod.ix("s")])
-        slots = self.obstacle_parameters(obstacles, s_ego)
+        if slots is None:
+            slots = self.obstacle_parameters(obstacles, s_ego)
         d = blocked_distance(obstacles, slots, self.problem.collision, s_ego, self.vehicle.length_m, y_bounds)
         if not math.isfinite(d):
             self._braking_for_block = False
@@ -407,7 +420,8 @@ class Planner:
         if shifted is None:  # no previous plan: the fallback holds the previous input
             shifted = self._cold_guess(x0)
             shifted[1][:] = u_prev
-        decel = self.blocked_braking(x0, obstacles, y_bounds) if finite_state else None
+        obs = self.obstacle_parameters(obstacles, s_ego) if finite_state else None
+        decel = self.blocked_braking(x0, obstacles, y_bounds, obs) if finite_state else None
         if decel is not None:  # a blocked road ahead: brake to a stop in front of it
             plan = self.emergency_plan(x0, u_prev, road, y_ref, decel_mps2=decel,
                                        status=f"road blocked ahead: braking to a stop at {decel:.2f} m/s^2")
@@ -426,15 +440,9 @@ class Planner:
         else:
             reason = None
             x0[mod.ix("v")] = max(x0[mod.ix("v")], V_MIN_NLP_MPS)  # rounding below the bound
-            obs = self.obstacle_parameters(obstacles, s_ego)
-            states = self._push_out_of_obstacles(states, obs, s_ego, y_bounds)
-            kappa_nodes = np.asarray(road.kappa(states[:, mod.ix("s")]), dtype=float)
-            rel_states = states.copy()
-            rel_states[:, mod.ix("s")] -= s_ego
             x0_rel = x0.copy()
             x0_rel[mod.ix("s")] = 0.0
-            p = self.problem.parameters(self.vehicle_p, x0_rel, u_prev, kappa_nodes, y_ref, v_ref, obs, y_bounds,
-                                        (self.vehicle.length_m, self.vehicle.width_m))
+            rel_states, p = self._guess_parameters(states, x0_rel, u_prev, road, s_ego, y_ref, v_ref, obs, y_bounds)
             bounds = self.problem.variable_bounds(self.vehicle, y_bounds)
             duals = None
             if use_warm and self._duals is not None:
