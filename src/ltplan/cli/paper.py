@@ -45,7 +45,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), metavar="K",
                    help="processes for experiment 5's closed-loop runs (default: 2, or 1 on a one-core "
                         "machine); experiments 1-4 are timed in one process regardless")
-    p.add_argument("--closed-loop-constraints", choices=("hard", "soft"), default="hard",
+    from ..config import CONSTRAINT_MODES
+
+    p.add_argument("--closed-loop-constraints", choices=CONSTRAINT_MODES, default="hard",
                    help="experiment 5's planners with the paper's hard constraints, or with soft ones (exact L1 "
                         "slacks on the road bound of the body's corners, collision and |a_y| rows), so that the "
                         "NLP stays feasible from any measured state")

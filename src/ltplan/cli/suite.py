@@ -42,10 +42,14 @@ def add_parser(subparsers) -> None:
     from ..solvers import available_solvers
 
     p.add_argument("--solver", choices=available_solvers(), default="ipopt", help="solver back end (default ipopt)")
-    p.add_argument("--constraints", choices=("hard", "soft"), default=None,
-                   help="the planners' constraint handling (default: each scenario's, hard unless it says)")
+    from ..config import CONSTRAINT_MODES, PlannerConfig
+
+    p.add_argument("--constraints", choices=CONSTRAINT_MODES, default=None,
+                   help=f"the planners' constraint handling (default: each scenario's, {PlannerConfig.constraints} "
+                        "unless it says)")
     p.add_argument("--collision-circles", type=int, default=None, metavar="K",
-                   help="circles covering the ego's body in the circle collision model (default: each scenario's, 4)")
+                   help="circles covering the ego's body in the circle collision model (default: each scenario's, "
+                        f"{PlannerConfig.collision_circles} unless it says)")
     p.add_argument("--json", action="store_true", help="print the rows and totals as JSON instead of the table")
     p.add_argument("--list", action="store_true", help="list the suite's scenarios and their expectations, and exit")
     add_out_option(p, "suite-out")

@@ -19,6 +19,7 @@ from typing import Callable
 
 from ..analysis.metrics import planned_paths
 from ..closedloop import EightDofPlant
+from ..config import CONSTRAINT_MODES
 from ..constants import G
 from ..runner import build_planner, compiled_library, run_to_dir
 from ..scenario import Scenario
@@ -26,12 +27,8 @@ from .design import CG_FACTORS, CLOSED_LOOP_PLANNERS, EXPERIMENTS, FOLLOW_CRITER
 from .results import ClosedLoopRun
 from .verdicts import Check
 
-__all__ = ["CLOSED_LOOP_CONSTRAINTS", "ClosedLoopRun", "closed_loop_plan", "closed_loop_scenario", "follow_checks",
-           "not_followed", "run_closed_loop", "verdict"]
-
-#: Constraint handling of experiment 5's planners: ``hard`` (the paper's) or ``soft`` (the
-#: road-corner, collision, |a_y| and wheel-load rows with exact L1 slacks).
-CLOSED_LOOP_CONSTRAINTS = ("hard", "soft")
+__all__ = ["ClosedLoopRun", "closed_loop_plan", "closed_loop_scenario", "follow_checks", "not_followed",
+           "run_closed_loop", "verdict"]
 
 
 def closed_loop_plan(quick: bool = False) -> list[tuple[str, int, float | None, str, str, float]]:
@@ -51,8 +48,8 @@ def closed_loop_scenario(scenario: Scenario, constraints: str = "hard") -> Scena
     constraints, or with ``constraints="soft"``. Soft constraints need the road bound on the
     body's corners (the paper's bound on the centre is a hard variable bound; with it the NLP is
     infeasible once the 8-DOF vehicle has left the lane); everything else stays the paper's."""
-    if constraints not in CLOSED_LOOP_CONSTRAINTS:
-        raise ValueError(f"constraints must be one of {CLOSED_LOOP_CONSTRAINTS}, not {constraints!r}")
+    if constraints not in CONSTRAINT_MODES:
+        raise ValueError(f"constraints must be one of {CONSTRAINT_MODES}, not {constraints!r}")
     if constraints == "hard":
         return scenario
     return scenario.with_planner(constraints="soft", road_bound="corners")
