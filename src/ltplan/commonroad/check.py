@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..obstacles import footprint
-from .adjacency import adjacency_contradictions, repaired_copy
+from .adjacency import repaired_copy
 from .writer import solution_trajectory
 
 #: Widening of the lanelets' union for ``off_map`` [m]: neighbouring lanelets' shared boundaries
@@ -137,7 +137,7 @@ def checker_verdicts(log, scenario, boundary_timeout: float | None = None) -> di
     boxes = _ego_boxes(cols, veh.length_m, veh.width_m)
     cc = create_collision_checker(problem.cr_scenario)
     hits = [k for k, (step, box) in enumerate(zip(steps, boxes)) if cc.time_slice(step).collide(box)]
-    repairs = adjacency_contradictions(problem.cr_scenario.lanelet_network)
+    repairs = list(problem.adjacency_contradictions)
     poses = np.column_stack([cols["x"], cols["y"], cols["heading"]])
     timeout = boundary_timeout_s() if boundary_timeout is None else float(boundary_timeout)
     off, boundary_note = off_road_within(repaired_copy(problem.cr_scenario, repairs), poses, veh.length_m,

@@ -115,6 +115,8 @@ class CommonRoadProblem:
     route: tuple[int, ...]
     notes: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    #: lanelet direction flags the centre lines contradict (:mod:`.adjacency`), found on reading
+    adjacency_contradictions: tuple = ()
 
     def time_step(self, t_s: float) -> int:
         """The CommonRoad time step of run time ``t_s`` [s] (run time 0 = the initial state)."""
@@ -233,7 +235,8 @@ def read_scenario(path, vehicle_id: int | None = None, planning_problem_id: int 
              "route_lanelets": list(route), "side_lanelets": sorted(side_ids), "goal": goal_note,
              "obstacles_kept": [o.name for o in obstacles], "vehicle_id": vid, "dt_s": dt, "initial_time_step": t0}
     problem = CommonRoadProblem(path=src, cr_scenario=cr, planning_problem_set=pps, planning_problem=pp, dt_s=dt,
-                                t0_step=t0, vehicle_id=vid, route=tuple(route), notes=notes, warnings=warnings)
+                                t0_step=t0, vehicle_id=vid, route=tuple(route), notes=notes, warnings=warnings,
+                                adjacency_contradictions=tuple(contradicted))
     planner = replace(PlannerConfig(), max_obstacles=len(obstacles))
     description = (f"CommonRoad {cr.scenario_id}, planning problem {pp_id}: route lanelets {list(route)}; "
                    f"reference within {deviation['max']:.3f} m of the lanelet centre lines")
