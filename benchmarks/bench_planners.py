@@ -482,13 +482,14 @@ def _rti_breakdown(records: list[dict]) -> dict:
     out = {"rti_steps": len(rti), "qp_failures": sum(1 for r in rti if not r["success"]),
            "cold_steps": len(cold), "cold_steps_at": cold[:20],
            "ipopt_steps": len(by_ipopt), "ipopt_steps_at": by_ipopt[:20]}
-    if len(rti) and np.isfinite(fused).any():  # the fused step: linearisation + QP in one C call
-        out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean()),
-                    "fused_call_ms_median": float(np.nanmedian(fused)), "fused_call_ms_mean": float(np.nanmean(fused)),
+    if not len(rti):
+        return out
+    out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean())})
+    if np.isfinite(fused).any():  # the fused step: linearisation + QP in one C call
+        out.update({"fused_call_ms_median": float(np.nanmedian(fused)), "fused_call_ms_mean": float(np.nanmean(fused)),
                     "glue_ms_median": float(np.nanmedian(tot - fused))})
-    elif len(rti):
-        out.update({"rti_step_ms_median": float(np.median(tot)), "rti_step_ms_mean": float(tot.mean()),
-                    "linearise_ms_median": float(np.nanmedian(lin)), "linearise_ms_mean": float(np.nanmean(lin)),
+    else:
+        out.update({"linearise_ms_median": float(np.nanmedian(lin)), "linearise_ms_mean": float(np.nanmean(lin)),
                     "qp_ms_median": float(np.nanmedian(qp)) if np.isfinite(qp).any() else None,
                     "glue_ms_median": float(np.nanmedian(tot - lin - qp)) if np.isfinite(qp).any() else None,
                     "qp_and_rest_ms_median": float(np.nanmedian(tot - lin)),
@@ -1063,18 +1064,18 @@ def format_report(result: dict) -> str:
                 lines.append(f"  {name}: median per step: solver {sh['solver_ms_median']:.3f} ms + Python-side rest "
                              f"{sh['python_rest_ms_median']:.3f} ms" + (f" [solver: {parts}]" if parts else ""))
             ri = res.get("rti")
-            if ri and "fused_call_ms_median" in ri:
+            if ri and "rti_step_ms_median" in ri:
+                if "fused_call_ms_median" in ri:
+                    split = (f"one C call (linearisation + QP) {_f(ri.get('fused_call_ms_median'), '{:.3f}')}"
+                             f" + Python {_f(ri.get('glue_ms_median'), '{:.3f}')}")
+                    cold_at = "steps"
+                else:
+                    split = (f"linearisation {_f(ri.get('linearise_ms_median'))} + QP "
+                             f"{_f(ri.get('qp_ms_median'), '{:.3f}')} + glue {_f(ri.get('glue_ms_median'), '{:.3f}')}")
+                    cold_at = "no multipliers: the first, or after a failure; steps"
                 lines.append(f"  {name}: {ri['rti_steps']} RTI steps (median {_f(ri.get('rti_step_ms_median'))} ms = "
-                             f"one C call (linearisation + QP) {_f(ri.get('fused_call_ms_median'), '{:.3f}')}"
-                             f" + Python {_f(ri.get('glue_ms_median'), '{:.3f}')}), {ri['qp_failures']} QP failures, "
-                             f"{ri['cold_steps']} cold steps to convergence ({ri['ipopt_steps']} by IPOPT; steps "
-                             f"{ri['cold_steps_at'][:8]})")
-            elif ri and "rti_step_ms_median" in ri:
-                lines.append(f"  {name}: {ri['rti_steps']} RTI steps (median {_f(ri.get('rti_step_ms_median'))} ms = "
-                             f"linearisation {_f(ri.get('linearise_ms_median'))} + QP {_f(ri.get('qp_ms_median'), '{:.3f}')}"
-                             f" + glue {_f(ri.get('glue_ms_median'), '{:.3f}')}), {ri['qp_failures']} QP failures, "
-                             f"{ri['cold_steps']} cold steps to convergence ({ri['ipopt_steps']} by IPOPT; no "
-                             f"multipliers: the first, or after a failure; steps {ri['cold_steps_at'][:8]})")
+                             f"{split}), {ri['qp_failures']} QP failures, {ri['cold_steps']} cold steps to convergence "
+                             f"({ri['ipopt_steps']} by IPOPT; {cold_at} {ri['cold_steps_at'][:8]})")
             elif ri:
                 lines.append(f"  {name}: {ri['rti_steps']} RTI steps, {ri['qp_failures']} QP failures")
             ck = res.get("acados_check")
