@@ -105,6 +105,55 @@ def test_rti_on_hpipm_closed_loop_stays_near_the_converged_one(suv):
     assert np.max(np.abs(ip.column("y_e"))) > 1.0
 
 
+def _violation(prob, w_problem, p, bounds) -> float:
+    """The largest constraint or bound violation of ``w_problem`` (the problem's layout), from
+    the problem's own NLP (not the SQP's stage-wise one)."""
+    import casadi as ca
+
+    nlp = prob.assemble(ca.SX)
+    g = np.asarray(ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(w_problem, p)).ravel()
+    vg = np.maximum(np.maximum(prob.lbg - g, g - prob.ubg), 0.0)
+    vx = np.maximum(np.maximum(bounds[0] - w_problem, w_problem - bounds[1]), 0.0)
+    return float(max(vg.max(), vx.max()))
+
+
+def test_sqp_cut_short_hands_back_its_iterate_only_when_feasible(suv):
+    """A solve stopped by the iteration cap before convergence: its last iterate is a plan
+    exactly when it violates no constraint by more than ``tol`` (checked on the problem's own
+    NLP); the early iterates from the hard cold start (straight through the car) are not."""
+    prob, p, states, inputs, bounds = _one_solve_problem(suv)
+    backend = make_backend(prob, SolverOptions(solver="sqp"))
+    full, _ = backend.solve(p, states, inputs, bounds)
+    assert full.status == "sqp converged" and full.iterations > 4
+    kinds = set()
+    for max_iter in range(1, full.iterations):
+        backend.options = SolverOptions(solver="sqp", max_iter=max_iter)
+        plan, raw = backend.solve(p, states, inputs, bounds)
+        assert plan.iterations == max_iter
+        feasible = _violation(prob, raw["w_problem"], p, bounds) <= backend.options.tol
+        assert plan.success == feasible, (max_iter, plan.status)
+        assert plan.status == ("sqp feasible iterate (max iterations)" if feasible else "sqp max iterations")
+        if feasible:
+            assert plan.cost == pytest.approx(float(backend.nlp.merit(raw["w"], p)[0]), rel=1e-12)
+        kinds.add(feasible)
+    assert kinds == {True, False}  # both cases were met
+
+
+def test_sqp_over_its_time_budget_fails_unless_its_iterate_is_feasible(suv):
+    """The time budget spent before the first QP: the iterate is the guess. The straight guess
+    through the car is no plan (the planner's fallback takes over); the optimum is one."""
+    prob, p, states, inputs, bounds = _one_solve_problem(suv)
+    opt, _ = make_backend(prob, SolverOptions(solver="sqp")).solve(p, states, inputs, bounds)
+    backend = make_backend(prob, SolverOptions(solver="sqp", time_budget_s=1e-9))
+    cut, raw = backend.solve(p, states, inputs, bounds)
+    assert not cut.success and cut.status == "sqp time budget 0 ms exceeded" and cut.iterations == 0
+    assert backend.solver_stats()["primal_infeasibility"] > 1e-2
+    assert _violation(prob, raw["w_problem"], p, bounds) > 1e-2
+    again, _ = backend.solve(p, opt.states, opt.inputs, bounds)
+    assert again.success and again.status == "sqp feasible iterate (time budget 0 ms exceeded)"
+    assert backend.solver_stats()["primal_infeasibility"] <= backend.options.tol
+
+
 def test_sqp_refuses_soft_constraints_with_a_clear_error():
     """The stage-wise SQP has no slack variables: soft constraints are an InputError naming the field."""
     from ltplan.config import PlannerConfig, SolverOptions

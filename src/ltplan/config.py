@@ -180,8 +180,9 @@ class SolverOptions:
         cold steps; FATROP has no time option and CasADi's OSQP interface does not take OSQP's
         ``time_limit``, so those are bounded by ``max_iter`` only; the ``sqp`` back end (and
         the HPIPM real-time iteration's cold steps) checks it before each QP. A solve that runs out fails
-        and the planner's fallback chain takes over at once; a step over the budget is logged
-        (``budget_overrun``).
+        and the planner's fallback chain takes over at once (the ``sqp`` back end's last iterate
+        counts as a plan only when it violates no constraint by more than ``tol``); a step over
+        the budget is logged (``budget_overrun``).
     codegen: compile the NLP's functions to C (cached on disk, :mod:`ltplan.codegen`).
     warm_start: start each step from the shifted previous solution (primal and dual).
     qp_solver: the CasADi conic plugin of the ``rti`` back end (:data:`QP_SOLVERS`): ``hpipm``

@@ -24,7 +24,8 @@ Every fallback is counted (:attr:`Planner.fallback_counts`), flagged in the resu
 
 Every step has a hard time budget (:meth:`ltplan.config.SolverOptions.budget_s`; T_s with
 generated code): the solver is stopped there (IPOPT's wall-time limit), which is a failed solve,
-so the fallback chain takes over at once. Steps over the budget are flagged (:attr:`PlanResult.budget_overrun`).
+so the fallback chain takes over at once (the ``sqp`` back end hands back its last iterate as a
+solve only when it satisfies every constraint to ``tol``). Steps over the budget are flagged (:attr:`PlanResult.budget_overrun`).
 """
 
 from __future__ import annotations

@@ -28,8 +28,14 @@ then the next iteration's. Termination: IPOPT's test on the same tolerance
 (:attr:`~ltplan.config.SolverOptions.tol`): the Lagrangian gradient's max-norm over IPOPT's
 dual scaling ``s_d`` and the largest constraint and bound violation at most ``tol``.
 
-Time budget (:meth:`~ltplan.config.SolverOptions.budget_s`): checked before each QP; a solve
-over it fails (the planner's fallback takes over), as IPOPT's ``max_wall_time`` does.
+Time budget (:meth:`~ltplan.config.SolverOptions.budget_s`): checked before each QP. A solve
+stopped there or at ``max_iter`` hands back its last iterate as a plan only when that iterate
+is feasible: every constraint and bound violated by at most ``tol`` (scaled units, the primal
+half of the KKT test; IPOPT's own ``constr_viol_tol`` is 1e-4), status ``sqp feasible iterate
+(<why it stopped>)``. Otherwise the solve fails and the planner's fallback chain takes over at
+once, as after IPOPT's ``max_wall_time``. (Gauss-Newton converges slowly where the collision
+rows are active with large multipliers: its full steps break the linearised dynamics and the
+line search damps them for tens of iterations; the budget then stopped feasible, usable plans.)
 
 Warm start: primal from the shifted previous solution (the planner's guess), dual from the
 shifted multipliers (used by the KKT test and the merit penalty; CasADi's HPIPM interface
@@ -66,6 +72,10 @@ MERIT_NOISE = 1e-10
 #: ``hessian="auto"``: after this many Gauss-Newton iterations, a reduction of the dual
 #: infeasibility by less than this factor per iteration switches to the exact Hessian.
 AUTO_AFTER, AUTO_RATIO = 2, 0.3
+#: Statuses of a solve stopped before convergence whose last iterate may still be feasible: the
+#: iteration cap, and the time budget (``BUDGET_STATUS`` followed by the budget).
+CUT_STATUSES = ("max iterations",)
+BUDGET_STATUS = "time budget"
 
 
 class StagewiseNlp:
@@ -263,7 +273,9 @@ class SqpBackend:
     def solver_stats(self) -> dict:
         """The last solve's statistics: SQP iterations, QP iterations and status, and the wall
         times [s] of the compiled functions (``t_wall_sqp_linearise``, ``t_wall_sqp_merit``)
-        and the QP solves (``t_wall_sqp_qp``) inside it."""
+        and the QP solves (``t_wall_sqp_qp``) inside it; ``primal_infeasibility``: the largest
+        constraint or bound violation (scaled units) of a solve cut short (time budget, iteration
+        cap), NaN otherwise."""
         return self.last_stats
 
     def _kkt(self, grad_lag, lam_x, lam_g, g, w, lbx, ubx) -> tuple[float, float]:
@@ -325,7 +337,7 @@ class SqpBackend:
                 status = "rti" if rti else "max iterations"
                 break
             if time.perf_counter() - t_start > self.budget_s:  # the step's hard time budget
-                status = f"time budget {self.budget_s * 1e3:.0f} ms exceeded"
+                status = f"{BUDGET_STATUS} {self.budget_s * 1e3:.0f} ms exceeded"
                 break
             inp["w"][:], inp["lam_g"][:] = w, lam_g
             t0 = time.perf_counter()
@@ -406,11 +418,19 @@ class SqpBackend:
                                                                                      t_start)
         x_init = self.problem.split_parameters(p)[0]
         states, inputs = nlp.unpack(w, x_init)
+        primal_inf = math.nan  # (a converged solve passed the KKT test, whose primal half is this)
+        if not rti and not success and (status in CUT_STATUSES or status.startswith(BUDGET_STATUS)):
+            # a solve cut short: its last iterate is a plan only if it violates no hard constraint
+            f_w, g_w = nlp.merit(w, p)
+            primal_inf = nlp.violation(np.asarray(g_w).ravel(), w, lbx, ubx)[0]
+            if np.all(np.isfinite(w)) and primal_inf <= self.options.tol:
+                success, status, cost = True, f"feasible iterate ({status})", float(f_w)
         success = success and bool(np.all(np.isfinite(w)))
         elapsed = time.perf_counter() - t_start
         # the iterate's cost (after the timer when the step did not compute it)
         cost = float(self.nlp.merit(w, p)[0]) if cost is None else cost
-        self.last_stats = {**stats, "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name}
+        self.last_stats = {**stats, "t_wall_total": elapsed, "qp_solver": "hpipm", "back_end": self.name,
+                           "primal_infeasibility": primal_inf}
         plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
                     iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
         raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
@@ -440,7 +460,7 @@ class SqpBackend:
                 success = rti and success
                 break
             if time.perf_counter() - t_start > self.budget_s:  # the step's hard time budget
-                status = f"time budget {self.budget_s * 1e3:.0f} ms exceeded"
+                status = f"{BUDGET_STATUS} {self.budget_s * 1e3:.0f} ms exceeded"
                 break
             t0 = time.perf_counter()
             sol = self.qp(h=hess, g=grad_dm, a=j_g, lba=nlp.lbg - g, uba=nlp.ubg - g, lbx=lbx - w, ubx=ubx - w)
