@@ -135,6 +135,8 @@ BASELINE = "paper-style"
 REFERENCE = "ltplan"
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "planners.json"
 
+#: Status prefix of an SQP solve cut short whose feasible iterate the planner used as its plan.
+SQP_FEASIBLE_ITERATE = "sqp feasible iterate"
 #: Same-solution tolerances (fast variant vs paper-style, per step where both converged):
 #: ``|J_fast - J_paper| <= COST_RTOL * |J_paper| + COST_ATOL`` and, for every input i,
 #: ``|u0_fast,i - u0_paper,i| / u_scale_i <= INPUT_TOL`` (u_scale: the OCP's input scales).
@@ -600,7 +602,9 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
     is_rti = isinstance(recorder._ocp, RtiProbe)
     is_peer = isinstance(recorder._ocp, AcadosProbe)
     st = np.array([r["solve_time_s"] for r in recs])
-    conv = np.array([bool(r["success"]) for r in recs])
+    # converged: solved to the KKT tolerance (the SQP's feasible iterate cut by its budget is a
+    # usable plan, but not converged)
+    conv = np.array([bool(r["success"]) and not str(r["status"]).startswith(SQP_FEASIBLE_ITERATE) for r in recs])
     iters = np.array([r["iterations"] for r in recs], dtype=float)
     cl = _closed_loop(log)
     out = {

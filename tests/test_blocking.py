@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 
 from ltplan.blocking import blocked_distance, free_width, rest_position
-from ltplan.collision import COLLISION, CircleCollision
+from ltplan.collision import COLLISION, CircleCollision, RectangleCollision
 from ltplan.config import PlannerConfig, SolverOptions
 from ltplan.obstacles import Obstacle
 from ltplan.road import StraightRoad
 from ltplan.scenario import Scenario
 from ltplan.simulation import OUTCOME_COMPLETED, OUTCOME_STOPPED, simulate
+from ltplan.vehicle import load_vehicle
 
 BUFFER_M = 0.15
 #: Road of the suite's scenarios: two 3.5 m lanes [m].
@@ -80,6 +81,17 @@ def test_a_25_m_gap_is_room_for_six_circles_but_not_for_four_or_the_ellipse(suv)
         assert math.isfinite(d) == blocked, col
 
 
+def test_a_2_m_gap_is_room_for_the_sedan_under_the_rectangle_model_only():
+    """Two cars leaving 2.0 m: the sedan (1.61 m) with the 0.15 m buffers has 4.5 cm a side;
+    the rectangle model needs 2.5 cm of it (1.96 m in all), six circles 0.13 m."""
+    sedan = load_vehicle("sedan")
+    gap = [_car("right", 80.0, -0.8), _car("left", 80.0, 0.15 + 2.0 + 0.95)]
+    bounds = _centre_bounds(sedan)
+    for col, blocked in ((RectangleCollision(), False), (CircleCollision(6), True), (CircleCollision(12), True)):
+        d = blocked_distance(gap, _slots(col, sedan, gap), col, 0.0, sedan.length_m, bounds)
+        assert math.isfinite(d) == blocked, col
+
+
 def test_a_braking_lead_beside_parked_cars_blocks_where_it_stops(suv):
     """The suite's lead_brakes_left_lane_parked: the lead stops at 63.3 m beside the parked row."""
     col = CircleCollision(6)
@@ -122,7 +134,7 @@ def _gap(suv, n_circles: int) -> Scenario:
     return Scenario(name="gap 2.5", road=StraightRoad(200.0), y_ref_m=0.0, y_right_edge_m=RIGHT_M,
                     y_left_edge_m=LEFT_M, ego_s0_m=0.0, ego_y0_m=0.0, ego_speed_mps=12.0, v_ref_mps=12.0,
                     obstacles=cars, vehicle=suv, duration_s=8.0,
-                    planner=PlannerConfig(model="kinematic", horizon=13, max_obstacles=2,
+                    planner=PlannerConfig(model="kinematic", horizon=13, max_obstacles=2, collision="circles",
                                           collision_circles=n_circles),
                     solver=SolverOptions(max_cpu_time_s=0.5))
 

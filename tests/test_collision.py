@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ltplan.collision import COLLISION, SIDE_MARGIN_M, CircleCollision, circle_cover, collision_model
+from ltplan.collision import (COLLISION, RECTANGLE_SIDE_MARGIN_M, SIDE_MARGIN_M, CircleCollision, RectangleCollision,
+                               circle_cover, collision_model)
 from ltplan.config import PlannerConfig, SolverOptions
 from ltplan.errors import InputError
 from ltplan.obstacles import Obstacle, footprint, rectangle_clearance
@@ -96,6 +97,65 @@ def test_ellipse_slot_reads_a_circle_slot_and_config_checks():
             PlannerConfig(**bad)
 
 
+#: The stated bound on the rectangle model's over-approximation beside the obstacle at heading 0
+#: [m]: its margin plus the smoothing of |sin psi| on a slice's half-length, 0.021 m for the SUV
+#: (docs/model.md, "The rectangle model").
+RECTANGLE_SIDE_BOUND_M = 0.0215
+
+
+def test_rectangle_super_ellipse_contains_the_minkowski_rectangle_at_heading_0(suv):
+    """At heading 0 the forbidden set of the ego centre is the Minkowski sum of the two
+    rectangles (half-sizes ao + ae, bo + be): its edge lies inside the super-ellipse, and the
+    super-ellipse reaches no more than the stated bound beyond its long sides."""
+    col = RectangleCollision()
+    car = Obstacle("car", 4.8, 1.9, 0.0, 0.0)
+    node = col.node(col.parameters(car, suv.length_m, suv.width_m, BUFFER_M, 0.0, [0.0]), 0)
+    a, b = 2.4 + suv.length_m / 2, 0.95 + BUFFER_M + suv.width_m / 2
+    t = np.linspace(-1.0, 1.0, 2001)
+    edge = np.concatenate([np.column_stack([a * t, np.full_like(t, b)]), np.column_stack([np.full_like(t, a), b * t])])
+    assert col.value(node, edge[:, 0], edge[:, 1], 0.0, 0.1).max() <= 1.0 + 1e-9
+    assert RECTANGLE_SIDE_MARGIN_M <= RECTANGLE_SIDE_BOUND_M
+    for ds in np.linspace(-2.0, 2.0, 9):  # beside the car, the bound out: free; well inside it: not
+        for sign in (-1, 1):
+            assert min(col.rows(node, ds, sign * (b + RECTANGLE_SIDE_BOUND_M), 0.0, 0.0, 0.1)) >= 0.0
+            assert min(col.rows(node, ds, sign * (b + 0.5 * RECTANGLE_SIDE_MARGIN_M), 0.0, 0.0, 0.1)) < 0.0
+
+
+def test_rectangle_rows_are_conservative_against_the_exact_rectangles(suv):
+    """Random ego poses (headings up to 0.8 rad) around a car: whenever the rectangle row holds,
+    the body's rectangle misses the car's grown laterally by the buffer (exact polygon test)."""
+    rng = np.random.default_rng(7)
+    road = StraightRoad(200.0)
+    col = RectangleCollision()
+    car = Obstacle("car", 4.8, 1.9, 100.0, 0.0)
+    node = col.node(col.parameters(car, suv.length_m, suv.width_m, BUFFER_M, 0.0, [0.0]), 0)
+    grown = footprint(100.0, 0.0, 4.8, 1.9 + 2 * BUFFER_M, road)
+    n_free = 0
+    for _ in range(4000):
+        s, y, psi = 100.0 + rng.uniform(-12, 12), rng.uniform(-4.5, 4.5), rng.uniform(-0.8, 0.8)
+        if min(col.rows(node, s, y, psi, 0.0, 0.1)) >= 0.0:
+            n_free += 1
+            assert rectangle_clearance(footprint(s, y, suv.length_m, suv.width_m, road, psi), grown) > 0.0
+    assert n_free > 1000
+
+
+def test_ellipse_slot_reads_a_rectangle_slot():
+    """The log's ellipse value and the blocked-road check read a rectangle slot's heading-0
+    semi-axes and per-node entries at the ellipse's places."""
+    col = RectangleCollision()
+    car = Obstacle("car", 4.8, 1.9, 30.0, 1.0, -2.0)
+    t = 0.1 * np.arange(6)
+    p = col.parameters(car, 4.5, 1.6, 0.15, 5.0, t)
+    slot, ell = col.unpack(p), COLLISION.unpack(p[:COLLISION.slot_size(6)])
+    for key in ("dl", "dw", "active", "s", "y"):
+        np.testing.assert_array_equal(slot[key], ell[key])
+    assert (slot["ao"], slot["bo"], slot["ae"], slot["be"]) == pytest.approx((2.4, 1.1, 2.25, 0.8))
+    n = col.n_slices
+    assert col.reach(p) == pytest.approx((slot["dl"] + (n - 1) * 2.25 / n, slot["dw"]))
+    assert isinstance(collision_model(PlannerConfig(collision="rectangle")), RectangleCollision)
+    assert col.inactive(6).size == col.slot_size(6) == p.size
+
+
 def _lane_line(suv, gap_m: float, collision: str, road_bound: str) -> Scenario:
     """SUV in its lane at 12 m/s; a car (4.8 m x 1.9 m) parked on the lane line (y = 1.75 m)
     leaving ``gap_m`` to the right road edge and 1 m to the left one."""
@@ -122,6 +182,19 @@ def test_circles_pass_a_car_on_the_lane_line_that_the_ellipse_stops_at(suv):
     assert ellipse.outcome == OUTCOME_STOPPED
 
 
+def test_rectangle_passes_4_cm_beyond_the_buffer_where_circles_stop(suv):
+    """The SUV between a car on the lane line and the road edge (body corners bounded exactly)
+    with 4 cm more than its width and the car's buffer: the rectangle model (0.021 m over)
+    drives through keeping the buffer and the road; six circles (0.13 m over) stop."""
+    gap = suv.width_m + BUFFER_M + 0.04
+    rect = simulate(_lane_line(suv, gap, "rectangle", "corners"))
+    assert _passed(rect), rect.outcome
+    assert min(r["clearance_0"] for r in rect.rows) >= BUFFER_M
+    assert min(r["y_e"] for r in rect.rows) - suv.width_m / 2 >= 0.8 - gap
+    circles = simulate(_lane_line(suv, gap, "circles", "corners"))
+    assert circles.outcome == OUTCOME_STOPPED and not circles.collided
+
+
 @pytest.mark.parametrize("gap_m", [1.9 + 2 * BUFFER_M - 0.05])
 def test_a_gap_narrower_than_width_plus_two_buffers_is_not_passed(suv, gap_m):
     log = simulate(_lane_line(suv, gap_m, "circles", "corners"))
@@ -130,13 +203,14 @@ def test_a_gap_narrower_than_width_plus_two_buffers_is_not_passed(suv, gap_m):
     assert log.outcome == OUTCOME_STOPPED
 
 
-@pytest.mark.parametrize("solver", ["fatrop", "opti", "rti"])
-def test_every_back_end_reaches_ipopts_optimum_with_circles_and_corner_rows(suv, solver):
-    """The circle rows and the corner rows (hard) on every back end: IPOPT's optimum."""
+@pytest.mark.parametrize("collision", ["circles", "rectangle"])
+@pytest.mark.parametrize("solver", ["fatrop", "opti", "rti", "sqp"])
+def test_every_back_end_reaches_ipopts_optimum_with_body_rows_and_corner_rows(suv, solver, collision):
+    """The circle or rectangle rows and the corner rows (hard) on every back end: IPOPT's optimum."""
     from ltplan.solvers import make_backend
     from test_solvers import _one_solve_problem
 
-    prob, p, states, inputs, bounds = _one_solve_problem(suv, collision="circles", road_bound="corners")
+    prob, p, states, inputs, bounds = _one_solve_problem(suv, collision=collision, road_bound="corners")
     mod = prob.model
     ref, _ = make_backend(prob, SolverOptions()).solve(p, states, inputs, bounds)
     assert ref.success

@@ -137,10 +137,12 @@ def test_highway_runs_collision_free_on_road_to_the_goal_with_every_planner(mode
     assert own == {"collision": False, "off_road": False, "goal_reached": True, "off_map": False,
                    "first_off_map_time_s": None}
     assert out["agree"]
-    # it passed the parked car in its lane: beside it, it was in another lane
+    # it passed the parked car in its lane: beside it, the bodies were apart by the buffer at least
     s, y = log.column("s"), log.column("y_e")
-    at_car = np.argmin(np.abs(s - sc.obstacles[0].s0_m))
-    assert abs(y[at_car]) > 2.0
+    car = sc.obstacles[0]
+    at_car = np.argmin(np.abs(s - car.s0_m))
+    apart = abs(y[at_car] - car.y0_m) - (car.width_m + sc.vehicle.width_m) / 2
+    assert apart >= sc.planner.y_buffer_m - 0.01
     if model == "new":
         assert Path(out["files"]["picture"]).stat().st_size > 10_000
 

@@ -17,9 +17,11 @@ from ltplan.suite import suite_dir
 
 def _curve(restart: bool):
     """The suite's stopped car in the ego lane of a 100 m left curve (left lane free), new planner
-    at N = 25, cut off 2 s after the ego has passed the car's position at the reference speed."""
+    at N = 25 with six circles (the model whose warm start brakes there; the rectangle model's
+    does not), cut off 2 s after the ego has passed the car's position at the reference speed."""
     sc = load_scenario(suite_dir() / "curve_r100_left.toml").with_planner(model="double_track", horizon=25,
-                                                                         passing_restart=restart)
+                                                                         passing_restart=restart,
+                                                                         collision="circles", collision_circles=6)
     return dataclasses.replace(sc, duration_s=11.0)
 
 

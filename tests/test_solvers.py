@@ -134,8 +134,11 @@ def test_rti_closed_loop_stays_near_the_converged_one(suv, geometry):
                          ids=["kinematic-N13", "new-N25-ay0.3g"])
 def test_fatrop_closed_loop_is_the_ipopt_closed_loop(suv, model, horizon, a_y_max_g, car_s0_m):
     """Every step's optimum (cost, first input) agrees with IPOPT's on the same NLP, through an
-    evasive manoeuvre; with |a_y| limited, the row FATROP must drop at stage 0 is exercised."""
-    sc = _near_car_scenario(model, horizon, 3.0, a_y_max_g, car_s0_m)
+    evasive manoeuvre; with |a_y| limited, the row FATROP must drop at stage 0 is exercised.
+    (Circle rows: with the rectangle model's rows this manoeuvre has nearby local optima, and at
+    the kinematic planner's step 3 FATROP settles on a cheaper one than IPOPT; single solves on
+    the rectangle rows agree, tests/test_collision.py.)"""
+    sc = _near_car_scenario(model, horizon, 3.0, a_y_max_g, car_s0_m).with_planner(collision="circles")
     logs = {solver: simulate(sc, Planner(suv, sc.planner, SolverOptions(solver=solver)))
             for solver in ("ipopt", "fatrop")}
     ip, fa = logs["ipopt"], logs["fatrop"]

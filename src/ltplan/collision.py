@@ -267,14 +267,163 @@ class CircleCollision:
         return [active * (v - 1.0) for v in self.circle_values(node, s, y_e, psi, zeta, ts)]
 
 
+#: How far the rectangle model's super-ellipse reaches beyond the exact Minkowski rectangle at the
+#: obstacle's sides, heading 0 [m] (smaller stretches the super-ellipse further along the road,
+#: ``dl`` below).
+RECTANGLE_SIDE_MARGIN_M = 0.015
+#: Smoothing of ``|sin psi|`` in the rectangle model: ``sqrt(sin^2 psi + eps^2)`` >= ``|sin psi|``
+#: [-]; it adds ``eps`` times a slice's half-length at heading 0 (6 mm for the SUV's slices).
+_ABS_EPS = 1e-2
+#: Slices of the ego's body in the rectangle model (one NLP row each per obstacle and node).
+RECTANGLE_SLICES = 4
+#: The parameters of one rectangle-model slot at one node, in the order the stage function receives them.
+RECTANGLE_NODE_FIELDS = ("active", "s", "y", "dl", "dw", "ao", "bo", "ae", "be")
+
+
+class RectangleCollision:
+    """The ego's body rectangle at its heading against the obstacle's rectangle (grown by the
+    lateral buffer), exact at heading 0 up to about 2 cm: the body cut into ``n_slices`` equal
+    slices across its length, one row per slice.
+
+    Separating-axis argument: two rectangles are disjoint if their projections on one axis are. On
+    the obstacle's two axes (along and across the road) a slice (half-sizes ``c = ae / n`` along
+    the body, ``be`` across; ``ae``, ``be`` the body's half-sizes; heading ``psi`` relative to the
+    road; centre ``d_i = (2 i - n + 1) c`` along the body from the ego's centre) reaches
+    ``c |cos psi| + be |sin psi|`` along and ``be |cos psi| + c |sin psi|`` across, so it misses the
+    obstacle if its centre ``(s + d_i cos psi, y_e + d_i sin psi)`` lies outside the rectangle of
+    half-sizes::
+
+        A(psi) = ao + c cos psi + be |sin psi|,   B(psi) = bo + be cos psi + c |sin psi|
+
+    around the obstacle's centre (``ao = L_o / 2``, ``bo = W_o / 2 + y_buffer``; ``|psi| < 90 deg``,
+    ``|sin psi|`` smoothed from above, :data:`_ABS_EPS`). The slices tile the body, so the body
+    misses the obstacle if every slice does; at ``psi = 0`` the union of the slices' rectangles is
+    the exact Minkowski sum of the two bodies. As in :class:`CircleCollision`, each rectangle is
+    replaced by the smooth convex super-ellipse through its corners with lateral semi-axis
+    ``dw = B + m`` (``m`` = :data:`RECTANGLE_SIDE_MARGIN_M`), ``dl = A / (1 - (B / dw)^2)^(1/p)``;
+    row of slice ``i`` at a node::
+
+        active_k [(((s_i - s_k) / (dl + T_s zeta))^p + ((y_i - y_k) / dw)^2)^(1/p) - 1] >= 0.
+
+    Slices rather than one rectangle for the whole body: the ``|sin psi|`` terms carry a slice's
+    half-length instead of the body's, so the rows bend less with the heading near 0 and the
+    smoothing costs ``c eps`` instead of ``ae eps``; the slice centres turn with the body, as
+    the circles do.
+
+    Conservative for any heading (``tests/test_collision.py`` samples it); the side
+    over-approximation at heading 0 is ``m + c eps``: 0.021 m for the SUV (4.8 m x 1.9 m), against
+    0.13 m for six circles. Frenet coordinates: exact on a straight road.
+
+    Slot layout: ``[dl, dw, active_0..active_N, s_0..s_N, y_0..y_N, ao, bo, ae, be]``: a slice's
+    heading-0 semi-axes and the ellipse's per-node entries at the ellipse's places (so
+    :data:`COLLISION` and :mod:`ltplan.blocking` read it), the half-sizes last.
+    """
+
+    _N_SIZES = 4
+
+    def __init__(self, n_slices: int = RECTANGLE_SLICES):
+        self.n_slices = int(n_slices)
+        #: NLP rows per slot and node (one per slice)
+        self.n_rows = self.n_slices
+
+    @property
+    def n_node_fields(self) -> int:
+        return len(RECTANGLE_NODE_FIELDS)
+
+    @classmethod
+    def slot_size(cls, n_nodes: int) -> int:
+        """Entries of one slot for ``n_nodes`` planner nodes (N + 1)."""
+        return EllipseCollision.slot_size(n_nodes) + cls._N_SIZES
+
+    @classmethod
+    def n_nodes(cls, slot_size: int) -> int:
+        return EllipseCollision.n_nodes(int(slot_size) - cls._N_SIZES)
+
+    @staticmethod
+    def semi_axes_at(ao, bo, ae, be, psi=0.0):
+        """``(dl, dw)`` [m] of the super-ellipse for half-sizes ``ao, bo`` (obstacle, buffer
+        included) and ``ae, be`` (ego) at body heading ``psi`` [rad] (numbers or CasADi symbols)."""
+        cos, sin, sqrt = (ca.cos, ca.sin, ca.sqrt) if _is_casadi(psi) else (np.cos, np.sin, np.sqrt)
+        abs_sin = sqrt(sin(psi) ** 2 + _ABS_EPS ** 2)
+        a = ao + ae * cos(psi) + be * abs_sin
+        b = bo + be * cos(psi) + ae * abs_sin
+        dw = b + RECTANGLE_SIDE_MARGIN_M
+        dl = a / (1.0 - (b / dw) ** 2) ** (1.0 / SUPER_ELLIPSE_POWER)
+        return dl, dw
+
+    def parameters(self, obstacle, ego_length_m: float, ego_width_m: float, y_buffer_m: float,
+                   s_ego_m: float, node_times_s) -> np.ndarray:
+        """The slot of ``obstacle`` for nodes at ``node_times_s`` [s] from now (as
+        :meth:`EllipseCollision.parameters`)."""
+        ellipse_semi_axes(ego_length_m, ego_width_m, obstacle.length_m, obstacle.width_m, y_buffer_m)  # checks
+        sizes = [0.5 * obstacle.length_m, 0.5 * obstacle.width_m + y_buffer_m, 0.5 * ego_length_m, 0.5 * ego_width_m]
+        dl, dw = self.semi_axes_at(sizes[0], sizes[1], sizes[2] / self.n_slices, sizes[3])  # a slice, heading 0
+        return np.concatenate([[dl, dw], *predicted_nodes(obstacle, s_ego_m, node_times_s), sizes])
+
+    def inactive(self, n_nodes: int) -> np.ndarray:
+        """The parameters of a switched-off slot (its rows read ``0 >= 0``)."""
+        return np.concatenate([COLLISION.inactive(n_nodes), np.ones(self._N_SIZES)])
+
+    def node_indices(self, n_nodes: int, k: int) -> list[int]:
+        """Indices in a slot of its :data:`RECTANGLE_NODE_FIELDS` at node ``k``."""
+        first = EllipseCollision.slot_size(n_nodes)
+        return COLLISION.node_indices(n_nodes, k) + list(range(first, first + self._N_SIZES))
+
+    def unpack(self, p) -> dict:
+        """A numeric slot by name: ``dl``, ``dw``, the per-node ``active``, ``s``, ``y`` and the half-sizes."""
+        p = np.asarray(p, dtype=float).ravel()
+        n = self._N_SIZES
+        return {**COLLISION.unpack(p[:-n]), **dict(zip(RECTANGLE_NODE_FIELDS[-n:], p[-n:]))}
+
+    def node(self, p, k) -> dict:
+        """A numeric slot's :data:`RECTANGLE_NODE_FIELDS` at node ``k`` (an index, or a slice: arrays)."""
+        p = np.asarray(p, dtype=float).ravel()
+        n = self._N_SIZES
+        return {**COLLISION.node(p[:-n], k), **dict(zip(RECTANGLE_NODE_FIELDS[-n:], p[-n:]))}
+
+    def reach(self, p) -> tuple[float, float]:
+        """``(ahead, beside)`` [m] as :meth:`EllipseCollision.reach` at heading 0: a slice's ``dl``
+        plus the outermost slice's offset ``(n - 1) ae / n`` along the road, ``dw`` across it."""
+        o = self.unpack(p)
+        return float(o["dl"] + (self.n_slices - 1) * o["ae"] / self.n_slices), float(o["dw"])
+
+    def slice_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
+        """Super-ellipse value (>= 1: outside) of every body slice at ego centre ``(s, y_e)`` [m],
+        body heading ``psi`` [rad] and collision-avoidance speed ``zeta`` [m/s] at one node."""
+        o = node if isinstance(node, dict) else dict(zip(RECTANGLE_NODE_FIELDS,
+                                                          (node[i] for i in range(len(RECTANGLE_NODE_FIELDS)))))
+        cos, sin = (ca.cos, ca.sin) if _is_casadi(psi) else (np.cos, np.sin)
+        c = o["ae"] / self.n_slices  # the slices' half-length
+        dl, dw = self.semi_axes_at(o["ao"], o["bo"], c, o["be"], psi)
+        dl = dl + ts * zeta
+        values = []
+        for i in range(self.n_slices):
+            d = (2 * i - self.n_slices + 1) * c
+            ds = (s + d * cos(psi) - o["s"]) / dl
+            dy = (y_e + d * sin(psi) - o["y"]) / dw
+            values.append((ds ** SUPER_ELLIPSE_POWER + dy ** 2 + _ROOT_EPS) ** (1.0 / SUPER_ELLIPSE_POWER))
+        return values
+
+    def value(self, node, s, y_e, zeta, ts: float, psi=0.0):
+        """The smallest slice value (>= 1: every slice outside), numeric."""
+        return np.minimum.reduce([np.asarray(v, dtype=float) for v in self.slice_values(node, s, y_e, psi, zeta, ts)])
+
+    def rows(self, node, s, y_e, psi, zeta, ts: float) -> list:
+        """The NLP rows ``active (value_i - 1) >= 0``, one per slice (switched off: ``0 >= 0``)."""
+        active = node["active"] if isinstance(node, dict) else node[0]
+        return [active * (v - 1.0) for v in self.slice_values(node, s, y_e, psi, zeta, ts)]
+
+
 #: The collision models of ``PlannerConfig.collision``.
-COLLISION_MODELS = ("circles", "ellipse")
+COLLISION_MODELS = ("circles", "rectangle", "ellipse")
 
 
-def collision_model(config) -> "EllipseCollision | CircleCollision":
+def collision_model(config) -> "EllipseCollision | CircleCollision | RectangleCollision":
     """The collision model of a :class:`~ltplan.config.PlannerConfig`."""
     if config.collision == "ellipse":
         return COLLISION
+    if config.collision == "rectangle":
+        return RectangleCollision()
     return CircleCollision(config.collision_circles)
 
 

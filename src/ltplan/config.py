@@ -17,7 +17,7 @@ from .errors import InputError
 #: Load-transfer formulations of PlannerConfig.formulation (see ltplan.models.double_track).
 FORMULATIONS = ("consistent", "paper")
 #: Collision models of PlannerConfig.collision (see ltplan.collision).
-COLLISIONS = ("circles", "ellipse")
+COLLISIONS = ("circles", "rectangle", "ellipse")
 #: Road bounds of PlannerConfig.road_bound: on the body's corners or on its centre (8j).
 ROAD_BOUNDS = ("corners", "centre")
 #: Constraint handling of PlannerConfig.constraints.
@@ -72,13 +72,16 @@ class PlannerConfig:
         paper`` uses); docs/model.md §2.3, "Load-transfer formulation", for the measurements.
     min_wheel_load_fraction: in the consistent formulation every planned wheel load is at
         least this fraction of the wheel's static load [-], in [0, 1) (0: no rows).
-    collision: ``ellipse`` (the paper's: the ego a point outside an ellipse enlarged by sqrt(2),
-        F9) or ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
-        outside a super-ellipse that contains the obstacle's rectangle; :mod:`ltplan.collision`).
+    collision: ``rectangle`` (default: the body's rectangle at its heading against the
+        obstacle's, one super-ellipse row per body slice and obstacle, exact at heading 0 up to 0.021 m; the
+        only model that passes every suite scenario, docs/model.md, "Collision models"),
+        ``circles`` (the body covered by ``collision_circles`` circles at its heading, each
+        outside a super-ellipse that contains the obstacle's rectangle) or ``ellipse`` (the
+        paper's: the ego a point outside an ellipse enlarged by sqrt(2), F9); :mod:`ltplan.collision`.
     collision_circles: number of circles covering the ego's body (``circles`` only), 1 to
         :data:`MAX_COLLISION_CIRCLES`; default 6 (side over-approximation 0.13 m for the SUV,
         0.22 m with 4): the fewest that lets the SUV through a 2.5 m gap between two cars with
-        the 0.15 m buffer on each (docs/model.md, "Collision models").
+        the 0.15 m buffer on each.
     road_bound: ``centre`` (the paper's 8j: the centre's y_e within the road less half the
         width) or ``corners`` (the body's four corners at its heading within the road edges).
     constraints: ``hard`` or ``soft``: the road-corner, collision, ``|a_y|`` and wheel-load rows
@@ -111,7 +114,7 @@ class PlannerConfig:
     v_min_power_mps: float = 5.0
     formulation: str = "consistent"
     min_wheel_load_fraction: float = 0.1
-    collision: str = "circles"
+    collision: str = "rectangle"
     collision_circles: int = 6
     road_bound: str = "corners"
     constraints: str = "hard"

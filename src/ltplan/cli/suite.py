@@ -42,11 +42,14 @@ def add_parser(subparsers) -> None:
     from ..solvers import available_solvers
 
     p.add_argument("--solver", choices=available_solvers(), default="ipopt", help="solver back end (default ipopt)")
-    from ..config import CONSTRAINT_MODES, PlannerConfig
+    from ..config import COLLISIONS, CONSTRAINT_MODES, PlannerConfig
 
     p.add_argument("--constraints", choices=CONSTRAINT_MODES, default=None,
                    help=f"the planners' constraint handling (default: each scenario's, {PlannerConfig.constraints} "
                         "unless it says)")
+    p.add_argument("--collision", choices=COLLISIONS, default=None,
+                   help=f"the planners' collision model (default: each scenario's, {PlannerConfig.collision} unless "
+                        "it says)")
     p.add_argument("--collision-circles", type=int, default=None, metavar="K",
                    help="circles covering the ego's body in the circle collision model (default: each scenario's, "
                         f"{PlannerConfig.collision_circles} unless it says)")
@@ -88,8 +91,8 @@ def cmd_suite(args: argparse.Namespace) -> int:
     from ..suite import run_case, suite_files, table_rows, totals
 
     models = _check(args)
-    changes = {k: v for k, v in (("constraints", args.constraints), ("collision_circles", args.collision_circles))
-               if v is not None}
+    changes = {k: v for k, v in (("constraints", args.constraints), ("collision", args.collision),
+                                 ("collision_circles", args.collision_circles)) if v is not None}
     files = suite_files(args.scenarios)
     out = make_out_dir(args.out)
     cases = [(path, m, n) for m in models for n in args.horizons for path in files]
