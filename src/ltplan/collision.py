@@ -139,6 +139,35 @@ _ROOT_EPS = 1e-12
 CIRCLE_NODE_FIELDS = ("active", "s", "y", "dl", "dw", "c")
 
 
+def body_point_values(s, y_e, psi, offsets, node: dict, dl, dw) -> list:
+    """Value ``((ds / dl)^p + (dy / dw)^2)^(1/p)`` (>= 1: outside; p = :data:`SUPER_ELLIPSE_POWER`)
+    of each body point at ``offsets`` [m] along the body from the ego centre ``(s, y_e)`` [m] at
+    body heading ``psi`` [rad], against the super-ellipse with semi-axes ``dl``, ``dw`` [m]
+    around ``node["s"]``, ``node["y"]`` (numbers or CasADi symbols)."""
+    p = SUPER_ELLIPSE_POWER
+    cos, sin = (ca.cos, ca.sin) if _is_casadi(psi) else (np.cos, np.sin)
+    values = []
+    for d in offsets:
+        ds = (s + d * cos(psi) - node["s"]) / dl
+        dy = (y_e + d * sin(psi) - node["y"]) / dw
+        values.append((ds ** p + dy ** 2 + _ROOT_EPS) ** (1.0 / p))
+    return values
+
+
+class _BodyPointRows:
+    """The rows and the value of a model whose body points each keep outside a super-ellipse
+    (:meth:`point_values`, one per point)."""
+
+    def value(self, node, s, y_e, zeta, ts: float, psi=0.0):
+        """The smallest point value (>= 1: every point outside), numeric."""
+        return np.minimum.reduce([np.asarray(v, dtype=float) for v in self.point_values(node, s, y_e, psi, zeta, ts)])
+
+    def rows(self, node, s, y_e, psi, zeta, ts: float) -> list:
+        """The NLP rows ``active (value_i - 1) >= 0``, one per point (switched off: ``0 >= 0``)."""
+        active = node["active"] if isinstance(node, dict) else node[0]
+        return [active * (v - 1.0) for v in self.point_values(node, s, y_e, psi, zeta, ts)]
+
+
 def circle_cover(length_m: float, width_m: float, n_circles: int) -> tuple[float, float]:
     """The cover of a ``length_m`` x ``width_m`` rectangle [m] by ``n_circles`` equal circles
     centred on its long axis: ``(c, r)``, the half-spacing of the centres (offsets
@@ -151,7 +180,7 @@ def circle_cover(length_m: float, width_m: float, n_circles: int) -> tuple[float
     return c, float(np.hypot(c, 0.5 * float(width_m)))
 
 
-class CircleCollision:
+class CircleCollision(_BodyPointRows):
     """The ego's body covered by ``n_circles`` circles, each kept outside a super-ellipse that
     contains the obstacle's rectangle grown by the circle's radius (and the lateral buffer).
 
@@ -243,28 +272,11 @@ class CircleCollision:
         """The circles' centre offsets along the body [m] for half-spacing ``c``."""
         return [(2 * i - self.n_circles + 1) * c for i in range(self.n_circles)]
 
-    def circle_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
+    def point_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
         """Super-ellipse value (>= 1: outside) of every circle centre of the body at ``(s, y_e)``
         [m] with body heading ``psi`` [rad] and collision-avoidance speed ``zeta`` [m/s]."""
         o = node if isinstance(node, dict) else dict(zip(CIRCLE_NODE_FIELDS, (node[i] for i in range(6))))
-        p = SUPER_ELLIPSE_POWER
-        dl = o["dl"] + ts * zeta
-        cos, sin = (ca.cos, ca.sin) if _is_casadi(psi) else (np.cos, np.sin)
-        values = []
-        for d in self.offsets(o["c"]):
-            ds = (s + d * cos(psi) - o["s"]) / dl
-            dy = (y_e + d * sin(psi) - o["y"]) / o["dw"]
-            values.append((ds ** p + dy ** 2 + _ROOT_EPS) ** (1.0 / p))
-        return values
-
-    def value(self, node, s, y_e, zeta, ts: float, psi=0.0):
-        """The smallest circle value (>= 1: every circle outside), numeric."""
-        return np.minimum.reduce([np.asarray(v, dtype=float) for v in self.circle_values(node, s, y_e, psi, zeta, ts)])
-
-    def rows(self, node, s, y_e, psi, zeta, ts: float) -> list:
-        """The NLP rows ``active (value_i - 1) >= 0``, one per circle (switched off: ``0 >= 0``)."""
-        active = node["active"] if isinstance(node, dict) else node[0]
-        return [active * (v - 1.0) for v in self.circle_values(node, s, y_e, psi, zeta, ts)]
+        return body_point_values(s, y_e, psi, self.offsets(o["c"]), o, o["dl"] + ts * zeta, o["dw"])
 
 
 #: How far the rectangle model's super-ellipse reaches beyond the exact Minkowski rectangle at the
@@ -280,7 +292,7 @@ RECTANGLE_SLICES = 4
 RECTANGLE_NODE_FIELDS = ("active", "s", "y", "dl", "dw", "ao", "bo", "ae", "be")
 
 
-class RectangleCollision:
+class RectangleCollision(_BodyPointRows):
     """The ego's body rectangle at its heading against the obstacle's rectangle (grown by the
     lateral buffer), exact at heading 0 up to about 2 cm: the body cut into ``n_slices`` equal
     slices across its length, one row per slice.
@@ -387,31 +399,15 @@ class RectangleCollision:
         o = self.unpack(p)
         return float(o["dl"] + (self.n_slices - 1) * o["ae"] / self.n_slices), float(o["dw"])
 
-    def slice_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
+    def point_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
         """Super-ellipse value (>= 1: outside) of every body slice at ego centre ``(s, y_e)`` [m],
         body heading ``psi`` [rad] and collision-avoidance speed ``zeta`` [m/s] at one node."""
         o = node if isinstance(node, dict) else dict(zip(RECTANGLE_NODE_FIELDS,
                                                           (node[i] for i in range(len(RECTANGLE_NODE_FIELDS)))))
-        cos, sin = (ca.cos, ca.sin) if _is_casadi(psi) else (np.cos, np.sin)
         c = o["ae"] / self.n_slices  # the slices' half-length
         dl, dw = self.semi_axes_at(o["ao"], o["bo"], c, o["be"], psi)
-        dl = dl + ts * zeta
-        values = []
-        for i in range(self.n_slices):
-            d = (2 * i - self.n_slices + 1) * c
-            ds = (s + d * cos(psi) - o["s"]) / dl
-            dy = (y_e + d * sin(psi) - o["y"]) / dw
-            values.append((ds ** SUPER_ELLIPSE_POWER + dy ** 2 + _ROOT_EPS) ** (1.0 / SUPER_ELLIPSE_POWER))
-        return values
-
-    def value(self, node, s, y_e, zeta, ts: float, psi=0.0):
-        """The smallest slice value (>= 1: every slice outside), numeric."""
-        return np.minimum.reduce([np.asarray(v, dtype=float) for v in self.slice_values(node, s, y_e, psi, zeta, ts)])
-
-    def rows(self, node, s, y_e, psi, zeta, ts: float) -> list:
-        """The NLP rows ``active (value_i - 1) >= 0``, one per slice (switched off: ``0 >= 0``)."""
-        active = node["active"] if isinstance(node, dict) else node[0]
-        return [active * (v - 1.0) for v in self.slice_values(node, s, y_e, psi, zeta, ts)]
+        offsets = [(2 * i - self.n_slices + 1) * c for i in range(self.n_slices)]
+        return body_point_values(s, y_e, psi, offsets, o, dl + ts * zeta, dw)
 
 
 #: The collision models of ``PlannerConfig.collision``.
