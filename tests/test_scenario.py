@@ -168,6 +168,20 @@ def test_bad_scenario_file(tmp_path, suv, mutate, fragments, at_start):
     assert "\n" not in msg
 
 
+def test_planner_behaviour_switches_load_and_a_bad_one_is_named(tmp_path):
+    """blocked_road_stop and passing_restart in [planner]: read (default on), and a non-boolean
+    value is rejected naming the key."""
+    assert load_scenario("paper").planner.blocked_road_stop and load_scenario("paper").planner.passing_restart
+    path = tmp_path / "switches.toml"
+    path.write_text(PAPER_TEXT.replace("[planner]\n", "[planner]\nblocked_road_stop = false\npassing_restart = false\n", 1),
+                    encoding="utf-8")
+    planner = load_scenario(path).planner
+    assert planner.blocked_road_stop is False and planner.passing_restart is False
+    path.write_text(PAPER_TEXT.replace("[planner]\n", "[planner]\npassing_restart = 1\n", 1), encoding="utf-8")
+    with pytest.raises(InputError, match="planner.passing_restart"):
+        load_scenario(path)
+
+
 def test_unmutated_paper_text_loads(tmp_path):
     """The table above starts from a valid file: without a mutation it loads and starts."""
     path = tmp_path / "good.toml"

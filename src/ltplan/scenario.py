@@ -140,7 +140,8 @@ FILE_KEYS = {
     "vehicle": ("preset", "file", "cg_height_factor"),
     "planner": ("model", "horizon", "ts_s", "a_y_max_g", "tyre", "y_buffer_m", "max_iter", "max_cpu_time_s",
                 "solver", "weights", "formulation", "min_wheel_load_fraction", "time_budget_s", "collision",
-                "collision_circles", "road_bound", "constraints", "slack_weight"),
+                "collision_circles", "road_bound", "constraints", "slack_weight", "blocked_road_stop",
+                "passing_restart"),
     "obstacle": ("name", "length_m", "width_m", "s0_m", "y0_m", "v_t_mps", "v_n_mps", "a_t_mps2", "a_n_mps2"),
 }
 WEIGHT_KEYS = ("q", "r", "s", "t")
@@ -268,6 +269,9 @@ def _parse_planner(t: Table) -> tuple[PlannerConfig, SolverOptions]:
                     road_bound=t.string("road_bound", defaults.road_bound, choices=ROAD_BOUNDS),
                     constraints=t.string("constraints", defaults.constraints, choices=CONSTRAINT_MODES),
                     slack_weight=t.number("slack_weight", defaults.slack_weight, positive=True))
+    # braking before a blocked road and the passing restart (ltplan.blocking, Planner._passing_restart)
+    behaviour = dict(blocked_road_stop=t.boolean("blocked_road_stop", defaults.blocked_road_stop),
+                     passing_restart=t.boolean("passing_restart", defaults.passing_restart))
     wt = t.table("weights", required=False, keys=WEIGHT_KEYS)
     weights = Weights()
     if wt is not None:
@@ -283,7 +287,7 @@ def _parse_planner(t: Table) -> tuple[PlannerConfig, SolverOptions]:
         config = PlannerConfig(model=model, horizon=horizon, ts_s=ts, weights=weights,
                                a_y_max_mps2=a_y_max_g * G if a_y_max_g > 0 else None, tyre=tyre,
                                y_buffer_m=y_buffer, formulation=formulation, min_wheel_load_fraction=min_load,
-                               **geometry)
+                               **geometry, **behaviour)
     except InputError as exc:  # name the file's key
         raise t.error(exc.field, exc.reason, exc.value) from None
     return config, SolverOptions(solver=solver, max_iter=max_iter, max_cpu_time_s=cpu,
