@@ -135,8 +135,6 @@ SUPER_ELLIPSE_POWER = 8
 SIDE_MARGIN_M = 0.05
 #: Added under the p-th root so the row stays differentiable at the obstacle's centre [-].
 _ROOT_EPS = 1e-12
-#: The parameters of one circle-model slot at one node, in the order the stage function receives them.
-CIRCLE_NODE_FIELDS = ("active", "s", "y", "dl", "dw", "c")
 
 
 def body_point_values(s, y_e, psi, offsets, node: dict, dl, dw) -> list:
@@ -154,9 +152,65 @@ def body_point_values(s, y_e, psi, offsets, node: dict, dl, dw) -> list:
     return values
 
 
-class _BodyPointRows:
-    """The rows and the value of a model whose body points each keep outside a super-ellipse
-    (:meth:`point_values`, one per point)."""
+def super_ellipse_through(half_l, half_w, side_margin_m):
+    """``(dl, dw)`` [m] of the super-ellipse ``(ds / dl)^p + (dy / dw)^2 = 1`` (p =
+    :data:`SUPER_ELLIPSE_POWER`) through the corners ``(half_l, half_w)`` [m] of a rectangle, with
+    ``dw = half_w + side_margin_m``: ``dl = half_l / (1 - (half_w / dw)^2)^(1/p)`` (numbers or
+    CasADi symbols)."""
+    dw = half_w + side_margin_m
+    return half_l / (1.0 - (half_w / dw) ** 2) ** (1.0 / SUPER_ELLIPSE_POWER), dw
+
+
+class _BodyPointSlots:
+    """A collision model whose slot is the ellipse's with :attr:`EXTRA_FIELDS` appended (so
+    :data:`COLLISION` and :mod:`ltplan.blocking` read its first entries) and whose body points each
+    keep outside a super-ellipse (:meth:`point_values`, one row per point)."""
+
+    #: the slot's entries after the ellipse's, in order
+    EXTRA_FIELDS: tuple[str, ...] = ()
+    #: their values in a switched-off slot
+    INACTIVE_EXTRAS: tuple[float, ...] = ()
+
+    @property
+    def node_fields(self) -> tuple[str, ...]:
+        """The parameters of one slot at one node, in the order the stage function receives them."""
+        return NODE_FIELDS + self.EXTRA_FIELDS
+
+    @property
+    def n_node_fields(self) -> int:
+        return len(self.node_fields)
+
+    @classmethod
+    def slot_size(cls, n_nodes: int) -> int:
+        """Entries of one slot for ``n_nodes`` planner nodes (N + 1)."""
+        return EllipseCollision.slot_size(n_nodes) + len(cls.EXTRA_FIELDS)
+
+    @classmethod
+    def n_nodes(cls, slot_size: int) -> int:
+        return EllipseCollision.n_nodes(int(slot_size) - len(cls.EXTRA_FIELDS))
+
+    def inactive(self, n_nodes: int) -> np.ndarray:
+        """The parameters of a switched-off slot (its rows read ``0 >= 0``)."""
+        return np.concatenate([COLLISION.inactive(n_nodes), self.INACTIVE_EXTRAS])
+
+    def node_indices(self, n_nodes: int, k: int) -> list[int]:
+        """Indices in a slot of its :attr:`node_fields` at node ``k``."""
+        first = EllipseCollision.slot_size(n_nodes)
+        return COLLISION.node_indices(n_nodes, k) + list(range(first, first + len(self.EXTRA_FIELDS)))
+
+    def unpack(self, p) -> dict:
+        """A numeric slot by name: the ellipse's entries and the extra ones."""
+        p, n = np.asarray(p, dtype=float).ravel(), len(self.EXTRA_FIELDS)
+        return {**COLLISION.unpack(p[:-n]), **dict(zip(self.EXTRA_FIELDS, p[-n:]))}
+
+    def node(self, p, k) -> dict:
+        """A numeric slot's :attr:`node_fields` at node ``k`` (an index, or a slice: arrays)."""
+        p, n = np.asarray(p, dtype=float).ravel(), len(self.EXTRA_FIELDS)
+        return {**COLLISION.node(p[:-n], k), **dict(zip(self.EXTRA_FIELDS, p[-n:]))}
+
+    def _named(self, node) -> dict:
+        """A node's fields by name (``node``: a dict, or a vector in :attr:`node_fields` order)."""
+        return node if isinstance(node, dict) else {f: node[i] for i, f in enumerate(self.node_fields)}
 
     def value(self, node, s, y_e, zeta, ts: float, psi=0.0):
         """The smallest point value (>= 1: every point outside), numeric."""
@@ -180,7 +234,7 @@ def circle_cover(length_m: float, width_m: float, n_circles: int) -> tuple[float
     return c, float(np.hypot(c, 0.5 * float(width_m)))
 
 
-class CircleCollision(_BodyPointRows):
+class CircleCollision(_BodyPointSlots):
     """The ego's body covered by ``n_circles`` circles, each kept outside a super-ellipse that
     contains the obstacle's rectangle grown by the circle's radius (and the lateral buffer).
 
@@ -207,33 +261,20 @@ class CircleCollision(_BodyPointRows):
     the same places (so :data:`COLLISION` reads it), the circles' half-spacing ``c`` last.
     """
 
+    EXTRA_FIELDS = ("c",)
+    INACTIVE_EXTRAS = (0.0,)
+
     def __init__(self, n_circles: int = 4):
         self.n_circles = int(n_circles)
         #: NLP rows per slot and node (one per circle)
         self.n_rows = self.n_circles
-
-    @property
-    def n_node_fields(self) -> int:
-        return len(CIRCLE_NODE_FIELDS)
-
-    @staticmethod
-    def slot_size(n_nodes: int) -> int:
-        """Entries of one slot for ``n_nodes`` planner nodes (N + 1)."""
-        return EllipseCollision.slot_size(n_nodes) + 1
-
-    @staticmethod
-    def n_nodes(slot_size: int) -> int:
-        return EllipseCollision.n_nodes(int(slot_size) - 1)
 
     def semi_axes(self, ego_length_m: float, ego_width_m: float, obs_length_m: float, obs_width_m: float,
                   y_buffer_m: float) -> tuple[float, float, float]:
         """``(dl, dw, c)`` [m]: the super-ellipse's semi-axes and the circles' half-spacing."""
         ellipse_semi_axes(ego_length_m, ego_width_m, obs_length_m, obs_width_m, y_buffer_m)  # checks the sizes
         c, r = circle_cover(ego_length_m, ego_width_m, self.n_circles)
-        half_l, half_w = 0.5 * obs_length_m + r, 0.5 * obs_width_m + y_buffer_m + r
-        p = SUPER_ELLIPSE_POWER
-        dw = half_w + SIDE_MARGIN_M
-        dl = half_l / (1.0 - (half_w / dw) ** 2) ** (1.0 / p)
+        dl, dw = super_ellipse_through(0.5 * obs_length_m + r, 0.5 * obs_width_m + y_buffer_m + r, SIDE_MARGIN_M)
         return float(dl), float(dw), c
 
     def parameters(self, obstacle, ego_length_m: float, ego_width_m: float, y_buffer_m: float,
@@ -242,25 +283,6 @@ class CircleCollision(_BodyPointRows):
         :meth:`EllipseCollision.parameters`)."""
         dl, dw, c = self.semi_axes(ego_length_m, ego_width_m, obstacle.length_m, obstacle.width_m, y_buffer_m)
         return np.concatenate([[dl, dw], *predicted_nodes(obstacle, s_ego_m, node_times_s), [c]])
-
-    # the slot is the ellipse's with c appended: its layout methods extend the ellipse's
-    def inactive(self, n_nodes: int) -> np.ndarray:
-        """The parameters of a switched-off slot (its rows read ``0 >= 0``)."""
-        return np.concatenate([COLLISION.inactive(n_nodes), [0.0]])
-
-    def node_indices(self, n_nodes: int, k: int) -> list[int]:
-        """Indices in a slot of its :data:`CIRCLE_NODE_FIELDS` at node ``k``."""
-        return COLLISION.node_indices(n_nodes, k) + [2 + 3 * n_nodes]
-
-    def unpack(self, p) -> dict:
-        """A numeric slot by name: ``dl``, ``dw``, ``c`` and the per-node ``active``, ``s``, ``y``."""
-        p = np.asarray(p, dtype=float).ravel()
-        return {**COLLISION.unpack(p[:-1]), "c": p[-1]}
-
-    def node(self, p, k) -> dict:
-        """A numeric slot's :data:`CIRCLE_NODE_FIELDS` at node ``k`` (an index, or a slice: arrays)."""
-        p = np.asarray(p, dtype=float).ravel()
-        return {**COLLISION.node(p[:-1], k), "c": p[-1]}
 
     def reach(self, p) -> tuple[float, float]:
         """``(ahead, beside)`` [m] as :meth:`EllipseCollision.reach`: ``dl`` plus the outermost
@@ -275,7 +297,7 @@ class CircleCollision(_BodyPointRows):
     def point_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
         """Super-ellipse value (>= 1: outside) of every circle centre of the body at ``(s, y_e)``
         [m] with body heading ``psi`` [rad] and collision-avoidance speed ``zeta`` [m/s]."""
-        o = node if isinstance(node, dict) else dict(zip(CIRCLE_NODE_FIELDS, (node[i] for i in range(6))))
+        o = self._named(node)
         return body_point_values(s, y_e, psi, self.offsets(o["c"]), o, o["dl"] + ts * zeta, o["dw"])
 
 
@@ -288,11 +310,9 @@ RECTANGLE_SIDE_MARGIN_M = 0.015
 _ABS_EPS = 1e-2
 #: Slices of the ego's body in the rectangle model (one NLP row each per obstacle and node).
 RECTANGLE_SLICES = 4
-#: The parameters of one rectangle-model slot at one node, in the order the stage function receives them.
-RECTANGLE_NODE_FIELDS = ("active", "s", "y", "dl", "dw", "ao", "bo", "ae", "be")
 
 
-class RectangleCollision(_BodyPointRows):
+class RectangleCollision(_BodyPointSlots):
     """The ego's body rectangle at its heading against the obstacle's rectangle (grown by the
     lateral buffer), exact at heading 0 up to about 2 cm: the body cut into ``n_slices`` equal
     slices across its length, one row per slice.
@@ -331,25 +351,13 @@ class RectangleCollision(_BodyPointRows):
     :data:`COLLISION` and :mod:`ltplan.blocking` read it), the half-sizes last.
     """
 
-    _N_SIZES = 4
+    EXTRA_FIELDS = ("ao", "bo", "ae", "be")
+    INACTIVE_EXTRAS = (1.0, 1.0, 1.0, 1.0)
 
     def __init__(self, n_slices: int = RECTANGLE_SLICES):
         self.n_slices = int(n_slices)
         #: NLP rows per slot and node (one per slice)
         self.n_rows = self.n_slices
-
-    @property
-    def n_node_fields(self) -> int:
-        return len(RECTANGLE_NODE_FIELDS)
-
-    @classmethod
-    def slot_size(cls, n_nodes: int) -> int:
-        """Entries of one slot for ``n_nodes`` planner nodes (N + 1)."""
-        return EllipseCollision.slot_size(n_nodes) + cls._N_SIZES
-
-    @classmethod
-    def n_nodes(cls, slot_size: int) -> int:
-        return EllipseCollision.n_nodes(int(slot_size) - cls._N_SIZES)
 
     @staticmethod
     def semi_axes_at(ao, bo, ae, be, psi=0.0):
@@ -357,11 +365,8 @@ class RectangleCollision(_BodyPointRows):
         included) and ``ae, be`` (ego) at body heading ``psi`` [rad] (numbers or CasADi symbols)."""
         cos, sin, sqrt = (ca.cos, ca.sin, ca.sqrt) if _is_casadi(psi) else (np.cos, np.sin, np.sqrt)
         abs_sin = sqrt(sin(psi) ** 2 + _ABS_EPS ** 2)
-        a = ao + ae * cos(psi) + be * abs_sin
-        b = bo + be * cos(psi) + ae * abs_sin
-        dw = b + RECTANGLE_SIDE_MARGIN_M
-        dl = a / (1.0 - (b / dw) ** 2) ** (1.0 / SUPER_ELLIPSE_POWER)
-        return dl, dw
+        return super_ellipse_through(ao + ae * cos(psi) + be * abs_sin, bo + be * cos(psi) + ae * abs_sin,
+                                     RECTANGLE_SIDE_MARGIN_M)
 
     def parameters(self, obstacle, ego_length_m: float, ego_width_m: float, y_buffer_m: float,
                    s_ego_m: float, node_times_s) -> np.ndarray:
@@ -372,27 +377,6 @@ class RectangleCollision(_BodyPointRows):
         dl, dw = self.semi_axes_at(sizes[0], sizes[1], sizes[2] / self.n_slices, sizes[3])  # a slice, heading 0
         return np.concatenate([[dl, dw], *predicted_nodes(obstacle, s_ego_m, node_times_s), sizes])
 
-    def inactive(self, n_nodes: int) -> np.ndarray:
-        """The parameters of a switched-off slot (its rows read ``0 >= 0``)."""
-        return np.concatenate([COLLISION.inactive(n_nodes), np.ones(self._N_SIZES)])
-
-    def node_indices(self, n_nodes: int, k: int) -> list[int]:
-        """Indices in a slot of its :data:`RECTANGLE_NODE_FIELDS` at node ``k``."""
-        first = EllipseCollision.slot_size(n_nodes)
-        return COLLISION.node_indices(n_nodes, k) + list(range(first, first + self._N_SIZES))
-
-    def unpack(self, p) -> dict:
-        """A numeric slot by name: ``dl``, ``dw``, the per-node ``active``, ``s``, ``y`` and the half-sizes."""
-        p = np.asarray(p, dtype=float).ravel()
-        n = self._N_SIZES
-        return {**COLLISION.unpack(p[:-n]), **dict(zip(RECTANGLE_NODE_FIELDS[-n:], p[-n:]))}
-
-    def node(self, p, k) -> dict:
-        """A numeric slot's :data:`RECTANGLE_NODE_FIELDS` at node ``k`` (an index, or a slice: arrays)."""
-        p = np.asarray(p, dtype=float).ravel()
-        n = self._N_SIZES
-        return {**COLLISION.node(p[:-n], k), **dict(zip(RECTANGLE_NODE_FIELDS[-n:], p[-n:]))}
-
     def reach(self, p) -> tuple[float, float]:
         """``(ahead, beside)`` [m] as :meth:`EllipseCollision.reach` at heading 0: a slice's ``dl``
         plus the outermost slice's offset ``(n - 1) ae / n`` along the road, ``dw`` across it."""
@@ -402,8 +386,7 @@ class RectangleCollision(_BodyPointRows):
     def point_values(self, node, s, y_e, psi, zeta, ts: float) -> list:
         """Super-ellipse value (>= 1: outside) of every body slice at ego centre ``(s, y_e)`` [m],
         body heading ``psi`` [rad] and collision-avoidance speed ``zeta`` [m/s] at one node."""
-        o = node if isinstance(node, dict) else dict(zip(RECTANGLE_NODE_FIELDS,
-                                                          (node[i] for i in range(len(RECTANGLE_NODE_FIELDS)))))
+        o = self._named(node)
         c = o["ae"] / self.n_slices  # the slices' half-length
         dl, dw = self.semi_axes_at(o["ao"], o["bo"], c, o["be"], psi)
         offsets = [(2 * i - self.n_slices + 1) * c for i in range(self.n_slices)]
