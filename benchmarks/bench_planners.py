@@ -107,6 +107,7 @@ from ltplan.models import planner_name  # noqa: E402
 from ltplan.solvers.opti import OptiBackend  # noqa: E402
 from ltplan.solvers import make_backend  # noqa: E402
 from ltplan.solvers.rti import RtiBackend  # noqa: E402
+from ltplan.solvers.sqp import FEASIBLE_ITERATE  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from acados_peer import AcadosPeer, AcadosUnavailable, load_acados, run_variant_in_child  # noqa: E402
@@ -136,7 +137,7 @@ REFERENCE = "ltplan"
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "planners.json"
 
 #: Status prefix of an SQP solve cut short whose feasible iterate the planner used as its plan.
-SQP_FEASIBLE_ITERATE = "sqp feasible iterate"
+SQP_FEASIBLE_ITERATE = f"sqp {FEASIBLE_ITERATE}"
 #: Same-solution tolerances (fast variant vs paper-style, per step where both converged):
 #: ``|J_fast - J_paper| <= COST_RTOL * |J_paper| + COST_ATOL`` and, for every input i,
 #: ``|u0_fast,i - u0_paper,i| / u_scale_i <= INPUT_TOL`` (u_scale: the OCP's input scales).

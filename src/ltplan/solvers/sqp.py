@@ -76,6 +76,9 @@ AUTO_AFTER, AUTO_RATIO = 2, 0.3
 #: iteration cap, and the time budget (``BUDGET_STATUS`` followed by the budget).
 CUT_STATUSES = ("max iterations",)
 BUDGET_STATUS = "time budget"
+#: Status of such a solve whose last iterate was feasible and is used as the plan (not converged;
+#: the plan's status is ``"sqp "`` followed by it and why the solve stopped).
+FEASIBLE_ITERATE = "feasible iterate"
 
 
 class StagewiseNlp:
@@ -422,9 +425,10 @@ class SqpBackend:
         if not rti and not success and (status in CUT_STATUSES or status.startswith(BUDGET_STATUS)):
             # a solve cut short: its last iterate is a plan only if it violates no hard constraint
             f_w, g_w = nlp.merit(w, p)
+            cost = float(f_w) if cost is None else cost  # (the iterate's cost, computed here once)
             primal_inf = nlp.violation(np.asarray(g_w).ravel(), w, lbx, ubx)[0]
             if np.all(np.isfinite(w)) and primal_inf <= self.options.tol:
-                success, status, cost = True, f"feasible iterate ({status})", float(f_w)
+                success, status, cost = True, f"{FEASIBLE_ITERATE} ({status})", float(f_w)
         success = success and bool(np.all(np.isfinite(w)))
         elapsed = time.perf_counter() - t_start
         # the iterate's cost (after the timer when the step did not compute it)
