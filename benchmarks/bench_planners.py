@@ -110,6 +110,7 @@ from ltplan.solvers.rti import RtiBackend  # noqa: E402
 from ltplan.solvers.sqp import FEASIBLE_ITERATE  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from acados_peer import DEFAULT_DIR as ACADOS_DIR  # noqa: E402
 from acados_peer import AcadosPeer, AcadosUnavailable, load_acados, run_variant_in_child  # noqa: E402
 from ltplan.experiments.design import PAPER_TABLE1  # noqa: E402
 from ltplan.planner import Planner  # noqa: E402
@@ -987,9 +988,11 @@ def library_versions() -> dict:
         ltplan_version = version("ltplan")
     except Exception:  # not installed (run from the checkout)
         ltplan_version = getattr(sys.modules.get("ltplan"), "__version__", None)
+    from ltplan.solvers.fused import blasfeo_in_use
+
     return {"python": platform.python_version(), "casadi": ca.__version__, "numpy": np.__version__,
             "ltplan": ltplan_version, "ltplan_git": _git_state(), "compiler": cc_version,
-            "cflags": " ".join(codegen.CFLAGS)}
+            "cflags": " ".join(codegen.CFLAGS), "ltplan_blasfeo": blasfeo_in_use()}
 
 
 def _git_state() -> dict | None:
@@ -1019,6 +1022,7 @@ def format_report(result: dict) -> str:
              f"machine: {m['cpu_model']}, {m['usable_cores']} usable cores ({m['logical_cores']} logical), "
              f"{m['platform']}; load avg at start {_f((m.get('load_average_start') or [None])[0])}",
              f"python {v['python']}, casadi {v['casadi']}, numpy {v['numpy']}, {v['compiler']} {v['cflags']}",
+             f"ltplan's fused SQP/RTI step links BLASFEO: {v.get('ltplan_blasfeo', '?')}",
              f"scenario 'paper', SUV, {result['settings']['duration_s']:g} s; solve times in ms; median/p95/max/mean "
              "over steps 2..n, 'first' = step 1 (cold start)", ""]
     hdr = (f"{'variant':<18}{'median':>8}{'p95':>8}{'max':>8}{'first':>8}{'mean':>8}{'iters':>7}{'conv%':>7}"
@@ -1179,6 +1183,18 @@ def _format_rti_quality(name: str, q: dict) -> list[str]:
     return lines
 
 
+def choose_hpipm_dir(choice: str) -> None:
+    """Set ``LTPLAN_HPIPM_DIR`` for this process (and the acados child's) from ``--hpipm-dir``."""
+    from ltplan.solvers.fused import HPIPM_DIR_ENV
+
+    if choice == "wheel":
+        os.environ.pop(HPIPM_DIR_ENV, None)
+    elif choice != "auto":
+        os.environ[HPIPM_DIR_ENV] = str(Path(choice).expanduser())
+    elif not os.environ.get(HPIPM_DIR_ENV) and (ACADOS_DIR / "hpipm-blasfeo").is_dir():
+        os.environ[HPIPM_DIR_ENV] = str(ACADOS_DIR / "hpipm-blasfeo")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description="Per-step solve time of ltplan's planners against a paper-style CasADi Opti baseline "
@@ -1202,8 +1218,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rti-shadow", choices=RTI_SHADOW_MODES, default="separate",
                     help="ltplan-rti quality loss: shadow IPOPT solves in a repeat of the timed closed loop "
                          "(separate, default), in the timed run itself (same), or none (off)")
+    ap.add_argument("--hpipm-dir", default="auto",
+                    help="HPIPM + BLASFEO of ltplan's fused SQP/RTI step (LTPLAN_HPIPM_DIR, "
+                         "ltplan.solvers.fused): 'auto' (default: $LTPLAN_HPIPM_DIR, else the AVX2 pair that "
+                         "benchmarks/install_acados.sh makes in the acados folder's hpipm-blasfeo/ if it is "
+                         "there, else the CasADi wheel's), 'wheel', or a directory")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
+    choose_hpipm_dir(args.hpipm_dir)
     a_y = args.a_y_max_g
     if a_y != "paper":
         a_y = None if a_y.lower() == "none" else float(a_y)

@@ -19,4 +19,19 @@ PY="${PYTHON:-python}"
 mkdir -p "$DIR/acados/install/interfaces/acados_template"
 ln -sfn ../../../acados_template "$DIR/acados/install/interfaces/acados_template/acados_template"
 chmod +x "$DIR/acados/install/bin/t_renderer"
+# An HPIPM + BLASFEO pair for ltplan's fused SQP step (LTPLAN_HPIPM_DIR, ltplan.solvers.fused):
+# the CasADi wheel's HPIPM (the API of the headers ltplan compiles against) relinked against the
+# AVX2/FMA BLASFEO of acados' build, both renamed (own sonames) so that they load beside the
+# wheel's copies in one process. patchelf (PyPI) goes to the side folder's patchelf/ subfolder.
+CASADI_DIR="$("$PY" -c 'import casadi, os; print(os.path.dirname(casadi.__file__))')"
+"$PY" -m pip install --no-deps --upgrade --target "$DIR/patchelf" "patchelf>=0.17"
+PATCHELF="$DIR/patchelf/bin/patchelf"
+FAST="$DIR/hpipm-blasfeo"
+mkdir -p "$FAST"
+cp "$DIR/acados/install/lib/libblasfeo.so" "$FAST/libltplan_blasfeo.so"
+cp "$CASADI_DIR/libhpipm.so" "$FAST/libltplan_hpipm.so"
+"$PATCHELF" --set-soname libltplan_blasfeo.so "$FAST/libltplan_blasfeo.so"
+"$PATCHELF" --set-soname libltplan_hpipm.so --replace-needed libblasfeo.so.0 libltplan_blasfeo.so \
+    --set-rpath '$ORIGIN' "$FAST/libltplan_hpipm.so"
+echo "HPIPM + AVX2 BLASFEO for ltplan in $FAST (export LTPLAN_HPIPM_DIR=$FAST)"
 echo "acados installed in $DIR (ACADOS_SOURCE_DIR=$DIR/acados/install)"

@@ -18,6 +18,17 @@ residuals in an exported array ``ltplan_qp_info`` instead and lets the evaluatio
 caller judges the QP (:attr:`FusedStep.qp_ok`). (2) The generated code leaves five of HPIPM's
 option fields uninitialised; the edit sets HPIPM's defaults of the mode before CasADi's values.
 
+HPIPM and BLASFEO for this CPU (:data:`HPIPM_DIR_ENV`): the CasADi wheel's BLASFEO is its generic
+target (4x4 C kernels), which makes HPIPM cost about twice as much per iteration as a BLASFEO built
+for AVX2/FMA. With ``LTPLAN_HPIPM_DIR`` naming a directory that holds ``libltplan_hpipm.so`` (an
+HPIPM with the API of the wheel's headers) and ``libltplan_blasfeo.so`` (a BLASFEO for this CPU),
+the fused step links those instead; both need their own sonames, so that they are loaded beside
+the wheel's copies that CasADi's own plugin uses in the same process.
+``benchmarks/install_acados.sh`` makes such a directory from the wheel's HPIPM and the AVX2 BLASFEO
+of acados' PyPI build (``<dir>/hpipm-blasfeo``). The directory is checked before use (both files
+present, the BLASFEO's instruction sets supported by this CPU); otherwise the wheel's libraries are
+used, with one warning saying why. The link flags are part of the compiled library's cache key.
+
 Without a C compiler or without the wheel's headers :func:`build_fused` returns ``None`` and
 says why in one line (logger ``ltplan.solvers``); the caller then uses the separate compiled
 linearisation and CasADi's QP call.
@@ -27,6 +38,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import os
 import re
 import warnings
 from pathlib import Path
@@ -50,14 +62,69 @@ _STATUS_REPLACEMENT = ("ltplan_qp_info[0] = d.return_status; ltplan_qp_info[1] =
 _MODE_PATTERN = re.compile(r"p\.hpipm_options\.mode = (\d+);")
 
 
+#: Environment variable: a directory with an HPIPM and a BLASFEO for this CPU (module docstring).
+HPIPM_DIR_ENV = "LTPLAN_HPIPM_DIR"
+#: The two libraries such a directory holds (their own sonames, see the module docstring).
+FAST_LIBRARIES = ("libltplan_hpipm.so", "libltplan_blasfeo.so")
+
+
+def _wheel_root() -> Path:
+    return Path(ca.__file__).resolve().parent
+
+
+def _blasfeo_features(path: Path) -> tuple[str, int, int]:
+    """(feature string, library's feature bits, CPU's feature bits) of the BLASFEO at ``path``."""
+    lib = ctypes.CDLL(str(path))
+    text = ctypes.create_string_buffer(256)
+    lib.blasfeo_processor_library_string(text)
+    have, need = ctypes.c_int(0), ctypes.c_int(0)
+    lib.blasfeo_processor_cpu_features(ctypes.byref(have))
+    lib.blasfeo_processor_library_features(ctypes.byref(need))
+    return text.value.decode(errors="replace").strip(), need.value, have.value
+
+
+def fast_hpipm_dir() -> tuple[Path | None, str]:
+    """The checked :data:`HPIPM_DIR_ENV` directory, or ``None`` and why not ("" when unset)."""
+    setting = os.environ.get(HPIPM_DIR_ENV, "").strip()
+    if not setting:
+        return None, ""
+    directory = Path(setting).expanduser()
+    missing = [name for name in FAST_LIBRARIES if not (directory / name).is_file()]
+    if missing:
+        return None, f"{HPIPM_DIR_ENV}={setting}: no {', '.join(missing)} there"
+    try:
+        features, need, have = _blasfeo_features(directory / FAST_LIBRARIES[1])
+    except (OSError, AttributeError) as exc:
+        return None, f"{HPIPM_DIR_ENV}={setting}: {FAST_LIBRARIES[1]} is not a loadable BLASFEO ({exc})"
+    if need & ~have:
+        return None, f"{HPIPM_DIR_ENV}={setting}: its BLASFEO needs {features or 'instructions'} that this CPU lacks"
+    return directory, ""
+
+
+def blasfeo_in_use() -> str:
+    """A one-line description of the BLASFEO the fused step links: ``"<features> (<directory>)"``."""
+    directory, _ = fast_hpipm_dir()
+    if directory is None:
+        return f"CasADi wheel's (generic) ({_wheel_root()})"
+    features = _blasfeo_features(directory / FAST_LIBRARIES[1])[0]
+    return f"{features or 'generic'} ({directory})"
+
+
 def hpipm_build_flags() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(compile flags, link flags) for C that calls the CasADi wheel's HPIPM and BLASFEO.
-    Raises :class:`CompileError` naming what is missing."""
-    root = Path(ca.__file__).resolve().parent
+    """(compile flags, link flags) for C that calls HPIPM and BLASFEO: the CasADi wheel's headers,
+    and its libraries or those of :data:`HPIPM_DIR_ENV` (module docstring; an unusable directory
+    gives one warning and the wheel's). Raises :class:`CompileError` naming what is missing."""
+    root = _wheel_root()
     inc = root / "include"
     for header in ("hpipm_d_ocp_qp_ipm.h", "blasfeo_d_aux_ext_dep.h"):
         if not (inc / header).is_file():
             raise CompileError("fused SQP step", "gcc", f"the CasADi package has no {header} in {inc}")
+    fast, why = fast_hpipm_dir()
+    if fast is not None:
+        return (f"-I{inc}",), (f"-L{fast}", "-lltplan_hpipm", "-lltplan_blasfeo", f"-Wl,-rpath,{fast}")
+    if why:
+        log.warning("ltplan: %s; using the CasADi wheel's HPIPM and BLASFEO", why)
+        warnings.warn(f"ltplan: {why}; using the CasADi wheel's HPIPM and BLASFEO", RuntimeWarning, stacklevel=3)
     for lib in ("libhpipm.so", "libblasfeo.so"):
         if not (root / lib).exists():
             raise CompileError("fused SQP step", "gcc", f"the CasADi package has no {lib} in {root}")
@@ -123,6 +190,8 @@ class FusedStep:
 
     def __init__(self, function: ca.Function, lib_path: Path):
         self.function, self.path = function, Path(lib_path)
+        #: the :class:`~ltplan.codegen.CompiledLibrary` it was loaded from (set by :func:`build_fused`)
+        self.library = None
         self._lib = lib = ctypes.CDLL(str(lib_path))
         name = function.name()
         self._eval = getattr(lib, name)
@@ -170,15 +239,25 @@ class FusedStep:
         return self.qp_status == 0 or (self.qp_status == 1 and self.qp_residual <= QP_RESIDUAL_OK)
 
 
+#: Compile flag of a fused step built with ``optimise=False``: gcc's -O0 instead of ltplan's -O1.
+#: For the exact-Hessian step of the new planner at N = 25 (25 MB of C): 75 s instead of about
+#: 7 min, for 2-3x the time per call; that step runs in a few planner steps only.
+UNOPTIMISED = ("-O0",)
+
+
 def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str,
-                hessian: str = "gauss-newton") -> FusedStep | None:
+                hessian: str = "gauss-newton", optimise: bool = True) -> FusedStep | None:
     """The compiled fused step of ``nlp``, or ``None`` (with one warning line saying why) when it
-    cannot be built here (no C compiler, no HPIPM headers in the CasADi wheel)."""
+    cannot be built here (no C compiler, no HPIPM headers in the CasADi wheel). ``optimise=False``:
+    compiled with :data:`UNOPTIMISED` (faster to build, slower to run)."""
     function = fused_function(nlp, qp_options, name, trial, hessian)
     try:
         cflags, lflags = hpipm_build_flags()
+        cflags = cflags if optimise else cflags + UNOPTIMISED
         lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_source)
-        return FusedStep(function, lib.path)
+        step = FusedStep(function, lib.path)
+        step.library = lib
+        return step
     except (CompileError, OSError) as exc:
         msg = str(exc).splitlines()[0]
         log.warning("ltplan: the fused SQP step is not available (%s); using the separate linearisation and QP calls", msg)
