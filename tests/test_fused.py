@@ -69,12 +69,16 @@ def test_fused_sqp_reaches_ipopts_optimum(kinematic, reference):
     assert plan.success and plan.status == "sqp converged" and plan.iterations > 1
     assert plan.cost == pytest.approx(reference.cost, rel=1e-6)
     np.testing.assert_allclose(plan.inputs / prob.u_scale, reference.inputs / prob.u_scale, atol=1e-4)
-    # the same iterates as the separate calls
+    # with the Gauss-Newton Hessian (the separate calls have no other), the same iterates as the
+    # separate calls
+    gn = SqpBackend(prob, SolverOptions(solver="sqp", codegen=True, hessian="gauss-newton"))
+    plan_gn, _ = gn.solve(p, states, inputs, bounds)
     sep = SqpBackend(prob, SolverOptions(solver="sqp", codegen=True, fused_step=False))
-    assert sep.fused is None
+    assert sep.fused is None and gn.fused is not None
     plan_sep, _ = sep.solve(p, states, inputs, bounds)
-    assert plan_sep.iterations == plan.iterations and sep.solver_stats()["fused"] is False
-    np.testing.assert_allclose(plan.inputs, plan_sep.inputs, rtol=1e-8, atol=1e-8)
+    assert plan_sep.iterations == plan_gn.iterations and sep.solver_stats()["fused"] is False
+    np.testing.assert_allclose(plan_gn.inputs, plan_sep.inputs, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(plan_gn.inputs / prob.u_scale, reference.inputs / prob.u_scale, atol=1e-4)
 
 
 def test_fused_rti_steps_converge_to_ipopts_optimum(kinematic, reference):

@@ -197,12 +197,16 @@ class SolverOptions:
         :mod:`ltplan.solvers.fused`); ``False``, or no C build possible: the linearisation and
         CasADi's QP call separately.
     hessian: the QP Hessian of the ``sqp`` back end (:data:`HESSIANS`): ``gauss-newton``
-        (``2 J_r^T J_r``, always convex; default), ``exact`` (the Lagrangian's Hessian, with the
+        (``2 J_r^T J_r``, always convex), ``exact`` (the Lagrangian's Hessian, with the
         Gauss-Newton one for the rest of a solve once an exact QP fails, its step has negative
-        curvature or is not accepted in full) or ``auto`` (Gauss-Newton, switching to ``exact``
-        within a solve once it converges slowly). The exact one needs the fused step and a
-        second, larger compiled function (24 MB of C for the new planner at N = 25). The
-        real-time iteration always uses Gauss-Newton.
+        curvature or is not accepted in full) or ``auto`` (default: Gauss-Newton, switching to
+        ``exact`` within a solve once it converges slowly). The exact one needs the fused step and
+        a second, larger compiled function (25 MB of C for the new planner at N = 25, built
+        unoptimised: 75 s). ``auto`` is the default because it is measured better on the paper
+        scenario at N = 25: every step converged, longest step 44-60 ms, against 199 of 200 steps
+        and one cut by the 100 ms budget with Gauss-Newton alone (a terminal node jumping from one
+        side of a car entering the horizon to the other: the Gauss-Newton Hessian lacks the
+        collision rows' curvature). The real-time iteration always uses Gauss-Newton.
     """
 
     solver: str = "ipopt"
@@ -214,7 +218,7 @@ class SolverOptions:
     qp_solver: str = "osqp"
     time_budget_s: float | None = None
     fused_step: bool = True
-    hessian: str = "gauss-newton"
+    hessian: str = "auto"
 
     def budget_s(self, ts_s: float) -> float:
         """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:

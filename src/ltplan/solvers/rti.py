@@ -64,7 +64,6 @@ class RtiBackend:
             self.sqp = SqpBackend(problem, options, one_iteration=True)
             self.cold = self.sqp
             self.compiled = self.sqp.compiled
-            self.linearise = self.sqp.nlp.linearise
             return
         self.cold = make_backend(problem, dataclasses.replace(options, solver="ipopt"))
         nlp = problem.assemble(ca.SX)

@@ -23,8 +23,11 @@ constraints' curvature, and converges only linearly where that matters, e.g. at 
 collision ellipse); an exact-Hessian QP that HPIPM does not solve (it may be nonconvex), whose
 step has negative curvature (it heads for a saddle point) or is damped by the line search, is replaced by the Gauss-Newton one for the rest of the solve. Globalisation: a backtracking line
 search on the l1 merit function ``f + mu * (constraint violation)`` (``mu`` above the largest
-multiplier); the full step is tried first with the linearisation at the trial point, which is
-then the next iteration's. Termination: IPOPT's test on the same tolerance
+multiplier), with a watchdog: full steps are taken (as acados' default fixed step) while the merit
+descends, and also for up to :data:`WATCHDOG_STEPS` consecutive full steps that do not descend;
+after that the solve backtracks until a full step descends again (exact-Hessian steps are always
+judged by the line search). The full step's linearisation is
+the one at the trial point, which is then the next iteration's. Termination: IPOPT's test on the same tolerance
 (:attr:`~ltplan.config.SolverOptions.tol`): the Lagrangian gradient's max-norm over IPOPT's
 dual scaling ``s_d`` and the largest constraint and bound violation at most ``tol``.
 
@@ -66,6 +69,12 @@ HPIPM_OPTIONS = {"hpipm": {"mode": "speed", "iter_max": 30}}
 HPIPM_RTI_OPTIONS = {"hpipm": {"mode": "speed_abs", "iter_max": 30}}
 #: Line search: Armijo constant, step reduction, smallest step.
 ARMIJO, BACKTRACK, ALPHA_MIN = 1e-4, 0.5, 1e-3
+#: Watchdog: consecutive full steps without sufficient merit descent that are still taken before
+#: the solve switches to backtracking. On the paper scenario (N = 25) the line search from the
+#: first iteration damped the evasive steps for tens of iterations (benchmarks/README.md, run G);
+#: a solve whose full steps do not settle (e.g. a node jumping from one side of an obstacle to
+#: the other and back) falls back to the line search.
+WATCHDOG_STEPS = 5
 #: Relative merit change below which the line search does not distinguish (rounding of f and g
 #: near the solution; without it the converging full steps were rejected on noise).
 MERIT_NOISE = 1e-10
@@ -160,16 +169,32 @@ class StagewiseNlp:
         #: the Lagrangian's exact Hessian (the ``exact`` option, :attr:`SolverOptions.hessian`)
         self.hess_exact_sx = ca.Function(f"{prefix}hess_exact", [w, p, lam_g],
                                          [ca.hessian(f + ca.dot(lam_g, g), w)[0]], ["w", "p", "lam_g"], ["H"])
-        self.prefix = prefix
+        self.prefix, self.codegen = prefix, codegen
+        #: the compiled libraries so far (the merit function's; the linearisation's once it is used)
         self.compiled = []
         if codegen:
-            libs = [compile_library(fn, library_name(f"{prefix}{fn.name()[len(prefix):]}_", prob)) for fn in (lin, fg)]
-            self.compiled = libs
-            lin = ca.external(lin.name(), str(libs[0].path))
-            fg = ca.external(fg.name(), str(libs[1].path))
-        self.linearise, self.merit = lin, fg
+            lib = compile_library(fg, self._library_name(fg))
+            self.compiled.append(lib)
+            fg = ca.external(fg.name(), str(lib.path))
+        self._linearise = None if codegen else lin
+        self.merit = fg
         self.nx_stages = [0] + [nz] * N
         self.nu_stages = [nu] * N + [0]
+
+    def _library_name(self, fn: ca.Function) -> str:
+        return library_name(f"{self.prefix}{fn.name()[len(self.prefix):]}_", self.problem)
+
+    @property
+    def linearise(self) -> ca.Function:
+        """``(w, p, lam_g) -> (H, grad, g, J_g, f, grad_lag)``: the Gauss-Newton Hessian, the cost
+        gradient, the constraints and their Jacobian, the cost and the Lagrangian gradient. With
+        code generation compiled on first use: the fused step (:mod:`.fused`) inlines it and does
+        not need it, so a back end with the fused step never compiles it."""
+        if self._linearise is None:
+            lib = compile_library(self.linearise_sx, self._library_name(self.linearise_sx))
+            self.compiled.append(lib)
+            self._linearise = ca.external(self.linearise_sx.name(), str(lib.path))
+        return self._linearise
 
     # -- layout ---------------------------------------------------------------------------------
     def z_start(self, k: int) -> int:
@@ -244,7 +269,6 @@ class SqpBackend:
         self.problem, self.options = problem, options
         self.one_iteration = one_iteration
         self.nlp = StagewiseNlp(problem, codegen=options.codegen, prefix=prefix)
-        self.compiled = self.nlp.compiled[0] if self.nlp.compiled else None
         sp = {"h": self.nlp.hess_sparsity, "a": self.nlp.jac_sparsity}
         opts = {**HPIPM_OPTIONS, "N": problem.N, "nx": self.nlp.nx_stages, "nu": self.nlp.nu_stages,
                 "ng": self.nlp.ng, "error_on_fail": False, "print_problem": False, "print_time": False}
@@ -265,13 +289,26 @@ class SqpBackend:
         self.fused_exact = None
         if self.fused is not None and options.hessian != "gauss-newton" and not one_iteration:
             self.fused_exact = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}xstep", trial=True,
-                                           lib_name=library_name(f"{prefix}xstep_", problem), hessian="exact")
+                                           lib_name=library_name(f"{prefix}xstep_", problem), hessian="exact",
+                                           optimise=False)
+        #: the main compiled library (the fused step's, else the merit function's), for reports
+        main = self.fused_rti if self.fused_rti is not None else self.fused
+        self.compiled = main.library if main is not None else (self.nlp.compiled[0] if self.nlp.compiled else None)
         self.last_stats: dict = {}
+        self._bounds_cache = None  # (lower, upper, converted lower, converted upper)
         #: the step's hard time budget [s] (:meth:`SolverOptions.budget_s`), checked before each QP
         self.budget_s = options.budget_s(problem.config.ts_s)
 
     def shift_duals(self, lam_x, lam_g):
         return self.nlp.shift_duals(lam_x, lam_g)
+
+    def _converted_bounds(self, bounds) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`StagewiseNlp.convert_bounds`, kept while the planner passes equal bounds."""
+        lo, hi = np.asarray(bounds[0], dtype=float), np.asarray(bounds[1], dtype=float)
+        cached = self._bounds_cache
+        if cached is None or not (np.array_equal(cached[0], lo) and np.array_equal(cached[1], hi)):
+            cached = self._bounds_cache = (lo.copy(), hi.copy(), *self.nlp.convert_bounds((lo, hi)))
+        return cached[2], cached[3]
 
     def solver_stats(self) -> dict:
         """The last solve's statistics: SQP iterations, QP iterations and status, and the wall
@@ -281,11 +318,13 @@ class SqpBackend:
         cap), NaN otherwise."""
         return self.last_stats
 
-    def _kkt(self, grad_lag, lam_x, lam_g, g, w, lbx, ubx) -> tuple[float, float]:
-        """IPOPT's scaled dual infeasibility and the primal infeasibility."""
+    def _kkt(self, grad_lag, lam_x, lam_g, g, w, lbx, ubx, primal=None) -> tuple[float, float]:
+        """IPOPT's scaled dual infeasibility and the primal infeasibility (``primal``: the latter,
+        when already known)."""
         n_mult = lam_g.size + lam_x.size
         s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
-        return float(np.abs(grad_lag + lam_x).max()) / s_d, self.nlp.violation(g, w, lbx, ubx)[0]
+        primal = self.nlp.violation(g, w, lbx, ubx)[0] if primal is None else primal
+        return float(np.abs(grad_lag + lam_x).max()) / s_d, primal
 
     def _curvature(self, d, lam_x, lam_g, out, w, lbx, ubx) -> float:
         """``d' H d`` of the QP just solved, from its optimality conditions (``H d = -q - A' lam_g
@@ -298,16 +337,20 @@ class SqpBackend:
         ad, dx = np.nan_to_num(ad, posinf=0.0, neginf=0.0), np.nan_to_num(dx, posinf=0.0, neginf=0.0)
         return float(-(out["grad"] @ d) - lam_g @ ad - lam_x @ dx)
 
-    def _line_search(self, p, w, d, f0, g0, f1, g1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu):
-        """The l1-merit backtracking line search of a step ``d`` whose full-step cost and
-        constraints are ``f1``, ``g1``; returns (step length, penalty, merit time [s])."""
+    def _line_search(self, p, w, d, f0, g0, f1, viol1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu, watchdog=0):
+        """The l1-merit backtracking line search of a step ``d`` whose full-step cost is ``f1`` and
+        whose full-step (max, l1) violation is ``viol1``; returns (step length, penalty, merit time
+        [s], whether the full step descended). ``watchdog > 0``: the full step is taken even
+        without descent."""
         nlp = self.nlp
         mu = max(mu, 1.1 * max(np.abs(lam_qp_g).max(initial=0.0), np.abs(lam_qp_x).max(initial=0.0)))
-        _, v1 = nlp.violation(g0, w, lbx, ubx)
-        phi0, slope = f0 + mu * v1, float(grad @ d) - mu * v1
+        _, v0 = nlp.violation(g0, w, lbx, ubx)
+        phi0, slope = f0 + mu * v0, float(grad @ d) - mu * v0
         noise = MERIT_NOISE * max(1.0, abs(phi0))  # rounding in f and g near the solution
-        if f1 + mu * nlp.violation(g1, w + d, lbx, ubx)[1] <= phi0 + ARMIJO * slope + noise:
-            return 1.0, mu, 0.0
+        if f1 + mu * viol1[1] <= phi0 + ARMIJO * slope + noise:
+            return 1.0, mu, 0.0, True
+        if watchdog > 0:
+            return 1.0, mu, 0.0, False
         alpha, t_merit = 1.0, 0.0
         while alpha > ALPHA_MIN:
             alpha *= BACKTRACK
@@ -316,8 +359,8 @@ class SqpBackend:
             t_merit += time.perf_counter() - t0
             if float(fa) + mu * nlp.violation(np.asarray(ga).ravel(), w + alpha * d, lbx, ubx)[1] \
                     <= phi0 + ARMIJO * alpha * slope + noise:
-                return alpha, mu, t_merit
-        return ALPHA_MIN, mu, t_merit  # the smallest step anyway (no restoration phase)
+                return alpha, mu, t_merit, False
+        return ALPHA_MIN, mu, t_merit, False  # the smallest step anyway (no restoration phase)
 
     def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
         """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
@@ -329,6 +372,7 @@ class SqpBackend:
         t_call = t_merit = 0.0
         qp_iters, qp_status, qp_failures, status, success = 0, "", 0, "failed", False
         mu, it, cost = 0.0, 0, None
+        watchdog = WATCHDOG_STEPS  # full steps without descent still allowed
         checked = False  # the KKT test of the current point was done (after an accepted full step)
         # the exact Hessian: from the start ("exact"), or once the iteration converges slowly ("auto")
         exact = self.fused_exact is not None and opt.hessian == "exact"
@@ -372,8 +416,11 @@ class SqpBackend:
                 cost = float(out["f1"][0]) if "f1" in out else None  # (else after the timer)
                 status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
                 break
-            alpha, mu, tm = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), out["g1"], out["grad"],
-                                              lqx, lqg, lbx, ubx, mu)
+            viol1 = self.nlp.violation(out["g1"], w + d, lbx, ubx)  # (the full step's; the KKT test's too)
+            alpha, mu, tm, descent = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), viol1, out["grad"],
+                                                       lqx, lqg, lbx, ubx, mu, 0 if exact else watchdog)
+            watchdog = WATCHDOG_STEPS if descent else max(watchdog - 1, 0)
+            watchdog = 0 if alpha < 1.0 else watchdog  # (backtracking until a full step descends)
             t_merit += tm
             if exact and alpha < 1.0:  # the exact step not accepted in full: Gauss-Newton from here
                 exact, blocked, checked = False, True, True
@@ -382,7 +429,7 @@ class SqpBackend:
             exact_iters += 1 if exact else 0
             if alpha == 1.0:
                 w, lam_x, lam_g = w + d, lqx, lqg
-                dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx)
+                dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx, viol1[0])
                 checked = True
                 cost = float(out["f1"][0])
                 if dual_inf <= opt.tol and primal_inf <= opt.tol:
@@ -407,7 +454,7 @@ class SqpBackend:
         nlp = self.nlp
         t_start = time.perf_counter()
         p = np.asarray(p, dtype=float)
-        lbx, ubx = nlp.convert_bounds(bounds)
+        lbx, ubx = self._converted_bounds(bounds)
         w = np.clip(nlp.pack(guess_states, guess_inputs), lbx, ubx)
         if duals is None:
             lam_x, lam_g = np.zeros(nlp.n_w), np.zeros(nlp.lbg.size)
@@ -437,7 +484,7 @@ class SqpBackend:
                            "primal_infeasibility": primal_inf}
         plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
                     iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
-        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
+        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": self.problem.pack(states, inputs)}
         return plan, raw
 
     def _solve_separate(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
@@ -446,7 +493,7 @@ class SqpBackend:
         max_iter = 1 if rti else opt.max_iter
         t_lin = t_qp = t_merit = 0.0
         qp_iters, qp_status, status, qp_failures = 0, "", "failed", 0
-        mu = 0.0
+        mu, watchdog = 0.0, WATCHDOG_STEPS
         t0 = time.perf_counter()
         out = self.nlp.linearise(w, p, lam_g)
         t_lin += time.perf_counter() - t0
@@ -490,8 +537,11 @@ class SqpBackend:
             t0 = time.perf_counter()
             trial = self.nlp.linearise(w + d, p, lam_qp_g)
             t_lin += time.perf_counter() - t0
-            alpha, mu, tm = self._line_search(p, w, d, f, g, float(trial[4]), np.asarray(trial[2]).ravel(), grad,
-                                              lam_qp_x, lam_qp_g, lbx, ubx, mu)
+            viol1 = nlp.violation(np.asarray(trial[2]).ravel(), w + d, lbx, ubx)
+            alpha, mu, tm, descent = self._line_search(p, w, d, f, g, float(trial[4]), viol1,
+                                                       grad, lam_qp_x, lam_qp_g, lbx, ubx, mu, watchdog)
+            watchdog = WATCHDOG_STEPS if descent else max(watchdog - 1, 0)
+            watchdog = 0 if alpha < 1.0 else watchdog
             t_merit += tm
             w = w + alpha * d
             lam_x, lam_g = lam_x + alpha * (lam_qp_x - lam_x), lam_g + alpha * (lam_qp_g - lam_g)
