@@ -178,6 +178,7 @@ class StagewiseNlp:
             fg = ca.external(fg.name(), str(lib.path))
         self._linearise = None if codegen else lin
         self.merit = fg
+        self._problem_index = self._make_problem_index()
         self.nx_stages = [0] + [nz] * N
         self.nu_stages = [nu] * N + [0]
 
@@ -208,9 +209,12 @@ class StagewiseNlp:
     def pack(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Scaled w from unscaled (N+1, nx) states and (N, nu) inputs (x_0 is not a variable)."""
         prob = self.problem
-        u = inputs / prob.u_scale
+        nx, nu = prob.nx, prob.nu
         # row k: [u_k, z_{k+1}] with z_{k+1} = [x_{k+1}, v_{k+1} = u_k]
-        body = np.hstack([u, states[1:] / prob.x_scale, u])
+        body = np.empty((prob.N, 2 * nu + nx))
+        np.divide(inputs, prob.u_scale, out=body[:, :nu])
+        np.divide(states[1:], prob.x_scale, out=body[:, nu:nu + nx])
+        body[:, nu + nx:] = body[:, :nu]
         return body.ravel()
 
     def unpack(self, w: np.ndarray, x_init: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -218,7 +222,9 @@ class StagewiseNlp:
         prob = self.problem
         nx, nu = prob.nx, prob.nu
         body = np.asarray(w).reshape(prob.N, nu + self.nz)
-        states = np.vstack([np.asarray(x_init, dtype=float)[None, :], body[:, nu: nu + nx] * prob.x_scale])
+        states = np.empty((prob.N + 1, nx))
+        states[0] = x_init
+        np.multiply(body[:, nu: nu + nx], prob.x_scale, out=states[1:])
         return states, body[:, :nu] * prob.u_scale
 
     def convert_bounds(self, bounds: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -234,9 +240,25 @@ class StagewiseNlp:
         return convert(bounds[0], -np.inf), convert(bounds[1], np.inf)
 
     def to_problem_layout(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The problem's scaled decision vector of ``w`` (x_0 = the parameter's x_init)."""
-        x_init = self.problem.split_parameters(np.asarray(p, dtype=float))[0]
-        return self.problem.pack(*self.unpack(w, x_init))
+        """The problem's scaled decision vector of ``w`` (x_0 = the parameter's x_init, slacks 0):
+        ``[x_0 / x_scale, w, 0]`` picked by :attr:`_problem_index`."""
+        prob = self.problem
+        x0 = np.asarray(p[: prob.nx], dtype=float) / prob.x_scale  # (p starts with the initial state)
+        return np.concatenate([x0, np.asarray(w, dtype=float).ravel(), [0.0]])[self._problem_index]
+
+    def _make_problem_index(self) -> np.ndarray:
+        """Where each entry of the problem's decision vector (stage k: ``x_k, u_k, s_k``, then
+        ``x_N``) is in ``[x_0 / x_scale, w, 0]``."""
+        prob = self.problem
+        nx, nu, N = prob.nx, prob.nu, prob.N
+        zero = nx + self.n_w  # the appended 0 (the slacks)
+        idx = []
+        for k in range(N):
+            idx.extend(range(nx) if k == 0 else range(nx + self.z_start(k), nx + self.z_start(k) + nx))
+            idx.extend(range(nx + self.u_start(k), nx + self.u_start(k) + nu))
+            idx.extend([zero] * prob.ns)
+        idx.extend(range(nx + self.z_start(N), nx + self.z_start(N) + nx))
+        return np.asarray(idx, dtype=np.intp)
 
     def shift_duals(self, lam_x: np.ndarray, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Multipliers shifted by one stage (the last stage's repeated)."""
@@ -295,7 +317,7 @@ class SqpBackend:
         main = self.fused_rti if self.fused_rti is not None else self.fused
         self.compiled = main.library if main is not None else (self.nlp.compiled[0] if self.nlp.compiled else None)
         self.last_stats: dict = {}
-        self._bounds_cache = None  # (lower, upper, converted lower, converted upper)
+        self._bounds_cache = None  # (the bounds' bytes, converted lower, converted upper)
         #: the step's hard time budget [s] (:meth:`SolverOptions.budget_s`), checked before each QP
         self.budget_s = options.budget_s(problem.config.ts_s)
 
@@ -305,10 +327,11 @@ class SqpBackend:
     def _converted_bounds(self, bounds) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`StagewiseNlp.convert_bounds`, kept while the planner passes equal bounds."""
         lo, hi = np.asarray(bounds[0], dtype=float), np.asarray(bounds[1], dtype=float)
+        key = lo.tobytes() + hi.tobytes()  # (byte equality: cheaper than an element-wise test)
         cached = self._bounds_cache
-        if cached is None or not (np.array_equal(cached[0], lo) and np.array_equal(cached[1], hi)):
-            cached = self._bounds_cache = (lo.copy(), hi.copy(), *self.nlp.convert_bounds((lo, hi)))
-        return cached[2], cached[3]
+        if cached is None or cached[0] != key:
+            cached = self._bounds_cache = (key, *self.nlp.convert_bounds((lo, hi)))
+        return cached[1], cached[2]
 
     def solver_stats(self) -> dict:
         """The last solve's statistics: SQP iterations, QP iterations and status, and the wall
@@ -400,7 +423,7 @@ class SqpBackend:
             qp_status = str(fs.qp_status)
             qp_ok = fs.qp_ok
             d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
-            finite = np.all(np.isfinite(d)) and np.all(np.isfinite(lqg)) and np.all(np.isfinite(lqx))
+            finite = bool(np.isfinite(d.sum() + lqg.sum() + lqx.sum()))  # (a NaN or inf anywhere)
             if exact and not (qp_ok and finite and self._curvature(d, lqx, lqg, out, w, lbx, ubx) > 0.0):
                 # a nonconvex QP HPIPM did not solve, or a step along negative curvature (towards
                 # a saddle point): Gauss-Newton (for the rest of this solve)
@@ -416,8 +439,15 @@ class SqpBackend:
                 cost = float(out["f1"][0]) if "f1" in out else None  # (else after the timer)
                 status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
                 break
-            viol1 = self.nlp.violation(out["g1"], w + d, lbx, ubx)  # (the full step's; the KKT test's too)
-            alpha, mu, tm, descent = self._line_search(p, w, d, f0, g0, float(out["f1"][0]), viol1, out["grad"],
+            w1, f1 = w + d, float(out["f1"][0])
+            viol1 = self.nlp.violation(out["g1"], w1, lbx, ubx)  # (the full step's; the KKT test's too)
+            dual1, primal1 = self._kkt(out["grad_lag1"], lqx, lqg, out["g1"], w1, lbx, ubx, viol1[0])
+            if dual1 <= opt.tol and primal1 <= opt.tol:  # the full step lands on a KKT point: taken
+                w, lam_x, lam_g, cost = w1, lqx, lqg, f1
+                it, exact_iters = it + 1, exact_iters + (1 if exact else 0)
+                success, status = True, "converged"
+                break
+            alpha, mu, tm, descent = self._line_search(p, w, d, f0, g0, f1, viol1, out["grad"],
                                                        lqx, lqg, lbx, ubx, mu, 0 if exact else watchdog)
             watchdog = WATCHDOG_STEPS if descent else max(watchdog - 1, 0)
             watchdog = 0 if alpha < 1.0 else watchdog  # (backtracking until a full step descends)
@@ -428,13 +458,8 @@ class SqpBackend:
             it += 1
             exact_iters += 1 if exact else 0
             if alpha == 1.0:
-                w, lam_x, lam_g = w + d, lqx, lqg
-                dual_inf, primal_inf = self._kkt(out["grad_lag1"], lam_x, lam_g, out["g1"], w, lbx, ubx, viol1[0])
-                checked = True
-                cost = float(out["f1"][0])
-                if dual_inf <= opt.tol and primal_inf <= opt.tol:
-                    success, status = True, "converged"
-                    break
+                w, lam_x, lam_g, cost = w1, lqx, lqg, f1
+                dual_inf, checked = dual1, True  # (not converged: tested above)
                 # "auto": Gauss-Newton converging slowly (linearly, the constraints' curvature
                 # missing from its Hessian) switches to the exact Hessian
                 if opt.hessian == "auto" and self.fused_exact is not None and not (exact or blocked) \
@@ -455,7 +480,7 @@ class SqpBackend:
         t_start = time.perf_counter()
         p = np.asarray(p, dtype=float)
         lbx, ubx = self._converted_bounds(bounds)
-        w = np.clip(nlp.pack(guess_states, guess_inputs), lbx, ubx)
+        w = np.minimum(np.maximum(nlp.pack(guess_states, guess_inputs), lbx), ubx)  # (np.clip, cheaper)
         if duals is None:
             lam_x, lam_g = np.zeros(nlp.n_w), np.zeros(nlp.lbg.size)
         else:
@@ -466,7 +491,7 @@ class SqpBackend:
         else:
             w, lam_x, lam_g, success, status, it, cost, stats = self._solve_separate(p, w, lam_x, lam_g, lbx, ubx, rti,
                                                                                      t_start)
-        x_init = self.problem.split_parameters(p)[0]
+        x_init = p[: self.problem.nx]  # (the parameter vector starts with the initial state)
         states, inputs = nlp.unpack(w, x_init)
         primal_inf = math.nan  # (a converged solve passed the KKT test, whose primal half is this)
         if not rti and not success and (status in CUT_STATUSES or status.startswith(BUDGET_STATUS)):
@@ -476,7 +501,7 @@ class SqpBackend:
             primal_inf = nlp.violation(np.asarray(g_w).ravel(), w, lbx, ubx)[0]
             if np.all(np.isfinite(w)) and primal_inf <= self.options.tol:
                 success, status, cost = True, f"{FEASIBLE_ITERATE} ({status})", float(f_w)
-        success = success and bool(np.all(np.isfinite(w)))
+        success = success and bool(np.isfinite(w.sum()))  # (a NaN or inf anywhere)
         elapsed = time.perf_counter() - t_start
         # the iterate's cost (after the timer when the step did not compute it)
         cost = float(self.nlp.merit(w, p)[0]) if cost is None else cost
@@ -484,7 +509,7 @@ class SqpBackend:
                            "primal_infeasibility": primal_inf}
         plan = Plan(success=success, status=f"sqp {status}" if not rti else ("rti" if success else f"rti {status}"),
                     iterations=it, solve_time_s=elapsed, cost=cost, states=states, inputs=inputs)
-        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": self.problem.pack(states, inputs)}
+        raw = {"w": w, "lam_x": lam_x, "lam_g": lam_g, "w_problem": nlp.to_problem_layout(w, p)}
         return plan, raw
 
     def _solve_separate(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
