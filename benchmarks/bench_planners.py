@@ -17,9 +17,13 @@ propagating its own model, exactly the loop of :func:`ltplan.simulation.simulate
     ``SolverOptions(codegen=False)``: the same NLP as one inlined SX graph evaluated by CasADi's
     virtual machine, same warm start.
 ``ltplan-sqp``
-    ``SolverOptions(solver="sqp", codegen=True)`` (:mod:`ltplan.solvers.sqp`): Gauss-Newton SQP to
-    convergence on the stage-wise NLP, HPIPM QPs with the stage structure, l1-merit line search,
-    IPOPT's KKT test; same-solution checked against ``ltplan`` and ``paper-style``.
+    ``SolverOptions(solver="sqp", codegen=True)`` (:mod:`ltplan.solvers.sqp`): SQP to convergence on
+    the stage-wise NLP (Gauss-Newton Hessian, exact once it converges slowly), HPIPM QPs with the
+    stage structure, full steps with an l1-merit watchdog, IPOPT's KKT test; same-solution checked
+    against ``ltplan`` and ``paper-style``. Its HPIPM/BLASFEO: ``--hpipm-dir``.
+``ltplan-sqp-wheel`` (not in the default list)
+    ``ltplan-sqp`` linked against the CasADi wheel's HPIPM and generic BLASFEO whatever
+    ``--hpipm-dir`` says: what the BLASFEO built for the CPU buys, in the same run.
 ``ltplan-rti``
     ``SolverOptions(solver="rti", qp_solver="hpipm", codegen=True)``: one step of that SQP per
     planner step (the first solved to convergence by it); quality loss as below.
@@ -131,7 +135,7 @@ IPOPT_CHECKED = ("ltplan-sqp", "acados-sqp", "ltplan-fatrop", "ltplan-nocodegen"
 CONVERGED_REFERENCES = ("ltplan", "ltplan-nocodegen", "paper-style")
 #: Not run by default: the paper-style problem with every stage's MX graph inlined into one
 #: expression (as if the expressions were written out in Opti) instead of one call per stage.
-EXTRA_VARIANTS = ("paper-style-inline",)
+EXTRA_VARIANTS = ("paper-style-inline", "ltplan-sqp-wheel")
 PLANNERS = ("particle", "kinematic", "new")
 BASELINE = "paper-style"
 REFERENCE = "ltplan"
@@ -403,6 +407,7 @@ VARIANT_OPTIONS = {
     "ltplan": SolverOptions(codegen=True),
     "ltplan-fatrop": SolverOptions(solver="fatrop", codegen=True),
     "ltplan-sqp": SolverOptions(solver="sqp", codegen=True),
+    "ltplan-sqp-wheel": SolverOptions(solver="sqp", codegen=True, hpipm_dir="wheel"),
     "ltplan-rti": SolverOptions(solver="rti", qp_solver="hpipm", codegen=True),
     "ltplan-rti-osqp": SolverOptions(solver="rti", qp_solver="osqp", codegen=True),
     "acados-sqp": SolverOptions(codegen=True),  # (the planner's back end is replaced by the peer)

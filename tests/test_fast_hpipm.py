@@ -125,3 +125,18 @@ def test_the_step_linked_against_the_pair_gives_the_wheel_linked_steps_numbers(s
     for name, value in ref.items():
         scale = max(1.0, float(np.abs(value).max()))
         np.testing.assert_allclose(out[name], value, rtol=rtol, atol=rtol * scale, err_msg=name)
+
+
+def test_the_options_setting_overrides_the_environment(monkeypatch, tmp_path):
+    from ltplan.config import SolverOptions
+    from ltplan.errors import InputError
+
+    monkeypatch.setenv(fused.HPIPM_DIR_ENV, str(tmp_path / "nowhere"))
+    assert fused.fast_hpipm_dir(fused.WHEEL) == (None, "")  # no warning: asked for the wheel's
+    _, link = fused.hpipm_build_flags(fused.WHEEL)
+    assert "-lhpipm" in link
+    directory, why = fused.fast_hpipm_dir(str(tmp_path))
+    assert directory is None and why.startswith("hpipm_dir=")
+    assert SolverOptions(solver="sqp", hpipm_dir="wheel").hpipm_dir == "wheel"
+    with pytest.raises(InputError, match="hpipm_dir"):
+        SolverOptions(solver="sqp", hpipm_dir="  ")

@@ -102,7 +102,7 @@ def test_fused_rti_steps_converge_to_ipopts_optimum(kinematic, reference):
 def test_without_a_c_build_the_separate_calls_are_used(kinematic, reference, monkeypatch, tmp_path):
     prob, p, states, inputs, bounds = kinematic
 
-    def no_headers():
+    def no_headers(setting=None):
         raise CompileError("fused SQP step", "gcc", "the CasADi package has no hpipm_d_ocp_qp_ipm.h")
 
     monkeypatch.setattr(fused, "hpipm_build_flags", no_headers)

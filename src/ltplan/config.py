@@ -201,12 +201,14 @@ class SolverOptions:
         Gauss-Newton one for the rest of a solve once an exact QP fails, its step has negative
         curvature or is not accepted in full) or ``auto`` (default: Gauss-Newton, switching to
         ``exact`` within a solve once it converges slowly). The exact one needs the fused step and
-        a second, larger compiled function (25 MB of C for the new planner at N = 25, built
-        unoptimised: 75 s). ``auto`` is the default because it is measured better on the paper
-        scenario at N = 25: every step converged, longest step 44-60 ms, against 199 of 200 steps
-        and one cut by the 100 ms budget with Gauss-Newton alone (a terminal node jumping from one
-        side of a car entering the horizon to the other: the Gauss-Newton Hessian lacks the
-        collision rows' curvature). The real-time iteration always uses Gauss-Newton.
+        a second, larger compiled function (built unoptimised, :data:`ltplan.solvers.fused.UNOPTIMISED`).
+        ``auto`` is the default: where Gauss-Newton alone cycles (a node jumping from one side of
+        an obstacle to the other and back: its Hessian lacks the collision rows' curvature), the
+        exact Hessian converges in a few iterations (measurements in ``benchmarks/README.md``).
+        The real-time iteration always uses Gauss-Newton.
+    hpipm_dir: the HPIPM + BLASFEO pair the fused step links (:mod:`ltplan.solvers.fused`):
+        ``None`` (default): ``$LTPLAN_HPIPM_DIR`` if set, else the CasADi wheel's; ``"wheel"``:
+        the wheel's; else a directory holding ``libltplan_hpipm.so`` and ``libltplan_blasfeo.so``.
     """
 
     solver: str = "ipopt"
@@ -219,6 +221,7 @@ class SolverOptions:
     time_budget_s: float | None = None
     fused_step: bool = True
     hessian: str = "auto"
+    hpipm_dir: str | None = None
 
     def budget_s(self, ts_s: float) -> float:
         """The time budget of one step [s] for a planner of sample time ``ts_s`` [s]:
@@ -245,6 +248,8 @@ class SolverOptions:
                              self.qp_solver)
         if self.hessian not in HESSIANS:
             raise InputError("", "hessian", f"unknown Hessian; choose one of {', '.join(HESSIANS)}", self.hessian)
+        if self.hpipm_dir is not None and not (isinstance(self.hpipm_dir, str) and self.hpipm_dir.strip()):
+            raise InputError("", "hpipm_dir", "must be a directory, \"wheel\" or unset", self.hpipm_dir)
         budget = self.time_budget_s
         if budget is not None and not (isinstance(budget, (int, float)) and not isinstance(budget, bool)
                                        and math.isfinite(budget) and budget > 0):

@@ -83,43 +83,50 @@ def _blasfeo_features(path: Path) -> tuple[str, int, int]:
     return text.value.decode(errors="replace").strip(), need.value, have.value
 
 
-def fast_hpipm_dir() -> tuple[Path | None, str]:
-    """The checked :data:`HPIPM_DIR_ENV` directory, or ``None`` and why not ("" when unset)."""
-    setting = os.environ.get(HPIPM_DIR_ENV, "").strip()
-    if not setting:
+#: The ``hpipm_dir`` setting that asks for the CasADi wheel's libraries.
+WHEEL = "wheel"
+
+
+def fast_hpipm_dir(setting: str | None = None) -> tuple[Path | None, str]:
+    """The checked pair directory of ``setting`` (:attr:`~ltplan.config.SolverOptions.hpipm_dir`;
+    ``None``: :data:`HPIPM_DIR_ENV`), or ``None`` and why not ("" when unset or :data:`WHEEL`)."""
+    source = HPIPM_DIR_ENV if setting is None else "hpipm_dir"
+    setting = (os.environ.get(HPIPM_DIR_ENV, "") if setting is None else setting).strip()
+    if not setting or setting == WHEEL:
         return None, ""
     directory = Path(setting).expanduser()
     missing = [name for name in FAST_LIBRARIES if not (directory / name).is_file()]
     if missing:
-        return None, f"{HPIPM_DIR_ENV}={setting}: no {', '.join(missing)} there"
+        return None, f"{source}={setting}: no {', '.join(missing)} there"
     try:
         features, need, have = _blasfeo_features(directory / FAST_LIBRARIES[1])
     except (OSError, AttributeError) as exc:
-        return None, f"{HPIPM_DIR_ENV}={setting}: {FAST_LIBRARIES[1]} is not a loadable BLASFEO ({exc})"
+        return None, f"{source}={setting}: {FAST_LIBRARIES[1]} is not a loadable BLASFEO ({exc})"
     if need & ~have:
-        return None, f"{HPIPM_DIR_ENV}={setting}: its BLASFEO needs {features or 'instructions'} that this CPU lacks"
+        return None, f"{source}={setting}: its BLASFEO needs {features or 'instructions'} that this CPU lacks"
     return directory, ""
 
 
-def blasfeo_in_use() -> str:
-    """A one-line description of the BLASFEO the fused step links: ``"<features> (<directory>)"``."""
-    directory, _ = fast_hpipm_dir()
+def blasfeo_in_use(setting: str | None = None) -> str:
+    """A one-line description of the BLASFEO a fused step built with ``setting`` links:
+    ``"<features> (<directory>)"``."""
+    directory, _ = fast_hpipm_dir(setting)
     if directory is None:
         return f"CasADi wheel's (generic) ({_wheel_root()})"
     features = _blasfeo_features(directory / FAST_LIBRARIES[1])[0]
     return f"{features or 'generic'} ({directory})"
 
 
-def hpipm_build_flags() -> tuple[tuple[str, ...], tuple[str, ...]]:
+def hpipm_build_flags(setting: str | None = None) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(compile flags, link flags) for C that calls HPIPM and BLASFEO: the CasADi wheel's headers,
-    and its libraries or those of :data:`HPIPM_DIR_ENV` (module docstring; an unusable directory
+    and its libraries or the pair of ``setting`` (:func:`fast_hpipm_dir`; an unusable directory
     gives one warning and the wheel's). Raises :class:`CompileError` naming what is missing."""
     root = _wheel_root()
     inc = root / "include"
     for header in ("hpipm_d_ocp_qp_ipm.h", "blasfeo_d_aux_ext_dep.h"):
         if not (inc / header).is_file():
             raise CompileError("fused SQP step", "gcc", f"the CasADi package has no {header} in {inc}")
-    fast, why = fast_hpipm_dir()
+    fast, why = fast_hpipm_dir(setting)
     if fast is not None:
         return (f"-I{inc}",), (f"-L{fast}", "-lltplan_hpipm", "-lltplan_blasfeo", f"-Wl,-rpath,{fast}")
     if why:
@@ -239,20 +246,21 @@ class FusedStep:
         return self.qp_status == 0 or (self.qp_status == 1 and self.qp_residual <= QP_RESIDUAL_OK)
 
 
-#: Compile flag of a fused step built with ``optimise=False``: gcc's -O0 instead of ltplan's -O1.
-#: For the exact-Hessian step of the new planner at N = 25 (25 MB of C): 75 s instead of about
-#: 7 min, for 2-3x the time per call; that step runs in a few planner steps only.
+#: Compile flag of a fused step built with ``optimise=False``: gcc's -O0 instead of ltplan's -O1,
+#: several times faster to build and 2-3x slower per call; for the exact-Hessian step, the
+#: largest and the least used (benchmarks/README.md).
 UNOPTIMISED = ("-O0",)
 
 
 def build_fused(nlp, qp_options: dict, name: str, trial: bool, lib_name: str,
-                hessian: str = "gauss-newton", optimise: bool = True) -> FusedStep | None:
+                hessian: str = "gauss-newton", optimise: bool = True, hpipm_dir: str | None = None) -> FusedStep | None:
     """The compiled fused step of ``nlp``, or ``None`` (with one warning line saying why) when it
     cannot be built here (no C compiler, no HPIPM headers in the CasADi wheel). ``optimise=False``:
-    compiled with :data:`UNOPTIMISED` (faster to build, slower to run)."""
+    compiled with :data:`UNOPTIMISED` (faster to build, slower to run); ``hpipm_dir``: the HPIPM
+    + BLASFEO pair (:func:`hpipm_build_flags`)."""
     function = fused_function(nlp, qp_options, name, trial, hessian)
     try:
-        cflags, lflags = hpipm_build_flags()
+        cflags, lflags = hpipm_build_flags(hpipm_dir)
         cflags = cflags if optimise else cflags + UNOPTIMISED
         lib = compile_library(function, lib_name, compile_flags=cflags, link_flags=lflags, patch=_patch_source)
         step = FusedStep(function, lib.path)

@@ -70,10 +70,8 @@ HPIPM_RTI_OPTIONS = {"hpipm": {"mode": "speed_abs", "iter_max": 30}}
 #: Line search: Armijo constant, step reduction, smallest step.
 ARMIJO, BACKTRACK, ALPHA_MIN = 1e-4, 0.5, 1e-3
 #: Watchdog: consecutive full steps without sufficient merit descent that are still taken before
-#: the solve switches to backtracking. On the paper scenario (N = 25) the line search from the
-#: first iteration damped the evasive steps for tens of iterations (benchmarks/README.md, run G);
-#: a solve whose full steps do not settle (e.g. a node jumping from one side of an obstacle to
-#: the other and back) falls back to the line search.
+#: the solve switches to backtracking (a line search from the first iteration damps evasive
+#: manoeuvres for tens of iterations; a solve whose full steps do not settle falls back to it).
 WATCHDOG_STEPS = 5
 #: Relative merit change below which the line search does not distinguish (rounding of f and g
 #: near the solution; without it the converging full steps were rejected on noise).
@@ -301,18 +299,19 @@ class SqpBackend:
             from .fused import build_fused
 
             self.fused = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}step", trial=True,
-                                     lib_name=library_name(f"{prefix}step_", problem))
+                                     lib_name=library_name(f"{prefix}step_", problem), hpipm_dir=options.hpipm_dir)
         #: (the real-time iteration) the RTI steps' fused step: HPIPM_RTI_OPTIONS, no trial point
         self.fused_rti = None
         if self.fused is not None and one_iteration:
             self.fused_rti = build_fused(self.nlp, HPIPM_RTI_OPTIONS, f"{prefix}rstep", trial=False,
-                                         lib_name=library_name(f"{prefix}rstep_", problem))
+                                         lib_name=library_name(f"{prefix}rstep_", problem),
+                                         hpipm_dir=options.hpipm_dir)
         #: the fused step with the exact Hessian (``hessian`` "exact" or "auto"; not for the RTI)
         self.fused_exact = None
         if self.fused is not None and options.hessian != "gauss-newton" and not one_iteration:
             self.fused_exact = build_fused(self.nlp, HPIPM_OPTIONS, f"{prefix}xstep", trial=True,
                                            lib_name=library_name(f"{prefix}xstep_", problem), hessian="exact",
-                                           optimise=False)
+                                           optimise=False, hpipm_dir=options.hpipm_dir)
         #: the main compiled library (the fused step's, else the merit function's), for reports
         main = self.fused_rti if self.fused_rti is not None else self.fused
         self.compiled = main.library if main is not None else (self.nlp.compiled[0] if self.nlp.compiled else None)
