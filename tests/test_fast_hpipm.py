@@ -101,6 +101,7 @@ def fused_options():
 
 @pytest.mark.parametrize("pair", ["renamed wheel pair", "acados AVX2 pair"])
 def test_the_step_linked_against_the_pair_gives_the_wheel_linked_steps_numbers(suv, monkeypatch, tmp_path, pair):
+    monkeypatch.setenv("LTPLAN_CACHE", str(tmp_path / "cache"))  # (the pair's path is in the cache key)
     prob, p, states, inputs, bounds = _one_solve_problem(suv, model="kinematic")
     nlp = StagewiseNlp(prob, codegen=False)
     lbx, ubx = nlp.convert_bounds(bounds)
