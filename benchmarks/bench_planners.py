@@ -345,6 +345,39 @@ class RtiProbe:
         return plan, raw
 
 
+#: Converged variants whose every step is also checked against IPOPT on the same NLP
+#: (:class:`ShadowCheckProbe`, in a repeat of the timed closed loop).
+SHADOW_CHECKED = ("ltplan-sqp",)
+#: The shadow IPOPT's time limit per solve [s]: large, so that it is no time budget.
+SHADOW_TIME_LIMIT_S = 60.0
+
+
+class ShadowCheckProbe:
+    """Wraps a converged back end: after every solve (not timed as part of it), IPOPT with
+    generated code and no time budget solves the *same* NLP (same parameters, guess and bounds;
+    no multipliers: the wrapped back end's are in another layout) and is never applied; its
+    convergence, cost and first input are kept in ``last_quality`` for :func:`same_solution_shadow`.
+    Unlike the closed-loop comparison, one step that a reference does not converge (its time
+    budget) does not make every later step differ."""
+
+    def __init__(self, backend, problem):
+        self._ocp = backend
+        self.template = make_backend(problem, SolverOptions(codegen=True, time_budget_s=SHADOW_TIME_LIMIT_S,
+                                                            max_cpu_time_s=SHADOW_TIME_LIMIT_S))
+        self.last_quality: dict | None = None
+
+    def __getattr__(self, name):
+        return getattr(self._ocp, name)
+
+    def solve(self, p, guess_states, guess_inputs, bounds, duals=None):
+        plan, raw = self._ocp.solve(p, guess_states, guess_inputs, bounds, duals)
+        ref, _ = self.template.solve(p, guess_states, guess_inputs, bounds, None)
+        self.last_quality = {"shadow_success": bool(ref.success), "shadow_status": ref.status,
+                             "shadow_iterations": int(ref.iterations), "shadow_cost": float(ref.cost),
+                             "shadow_first_input": np.asarray(ref.inputs[0], dtype=float).tolist()}
+        return plan, raw
+
+
 #: acados is not installed (or does not load): its variants are skipped, the rest runs.
 PeerUnavailable = AcadosUnavailable
 
@@ -571,10 +604,14 @@ def _lib(compiled) -> dict | None:
         "compile_time_s": float(compiled.compile_time_s), "source_kb": int(compiled.source_kb)}
 
 
-def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, shadow: bool, label: str):
-    """Build ``variant``'s planner and run the scenario through it, recording every step."""
+def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, shadow: bool, label: str,
+                     shadow_check: bool = False):
+    """Build ``variant``'s planner and run the scenario through it, recording every step
+    (``shadow_check``: with the :class:`ShadowCheckProbe` around its back end)."""
     t0 = time.perf_counter()
     planner = make_planner(variant, vehicle, scenario.planner, shadow)
+    if shadow_check:
+        planner.backend = ShadowCheckProbe(planner.backend, planner.problem)
     build_s = time.perf_counter() - t0
     recorder = RecordingOCP(planner.backend)
     planner.backend = recorder
@@ -666,9 +703,52 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
                 "wall_time_s": qlog.wall_time_s}
             quality = [r.get("quality") for r in qrecs]
         out["per_step"]["quality"] = quality
+    if variant in SHADOW_CHECKED and rti_shadow != "off":  # the same closed loop again, checked step by step
+        _, _, srecs, slog, _ = _run_closed_loop(variant, scenario, vehicle, progress, False, variant + " check",
+                                                shadow_check=True)
+        out["same_solution_shadow"] = same_solution_shadow(recs, srecs, np.asarray(recorder.u_scale, dtype=float))
     if recs:
         out["timing_per_step"] = [r["timing"] for r in recs]
     return out
+
+
+def same_solution_shadow(recs: list[dict], checked: list[dict], u_scale: np.ndarray) -> dict:
+    """The step-by-step check of a converged variant against IPOPT on the same NLP
+    (:class:`ShadowCheckProbe`): ``checked`` is a repeat of the timed closed loop ``recs`` with the
+    shadow solves (it must give the same first inputs). Passed: at every step both converged,
+    ``|J - J_ipopt| <= COST_RTOL |J_ipopt| + COST_ATOL`` and ``|u0_i - u0_ipopt,i| <= INPUT_TOL u_scale_i``."""
+    ua = np.array([r["first_input"] for r in recs], dtype=float)
+    ub = np.array([r["first_input"] for r in checked], dtype=float)
+    identical = bool(ua.shape == ub.shape and np.array_equal(ua, ub, equal_nan=True))
+    conv_mismatch, bad, cost_rel, u_dev, compared = [], [], [], [], 0
+    first = None
+    for k, r in enumerate(checked):
+        q = r.get("quality") or {}
+        mine = bool(r["success"]) and not str(r["status"]).startswith(SQP_FEASIBLE_ITERATE)
+        theirs = bool(q.get("shadow_success"))
+        if not q or mine != theirs:
+            conv_mismatch.append(k)
+            continue
+        if not mine:
+            continue
+        compared += 1
+        c, cr = float(r["cost"]), float(q["shadow_cost"])
+        cost_rel.append(abs(c - cr) / max(abs(cr), 1e-300))
+        du = np.abs(np.subtract(r["first_input"], q["shadow_first_input"])) / u_scale
+        u_dev.append(du)
+        if abs(c - cr) > COST_RTOL * abs(cr) + COST_ATOL or np.any(du > INPUT_TOL):
+            bad.append(k)
+            if first is None:
+                first = {"step": k, "cost_rel_diff": cost_rel[-1], "first_input_dev_over_scale": du.tolist(),
+                         "cost": c, "cost_ipopt": cr}
+    u_dev = np.array(u_dev).reshape(-1, len(u_scale))
+    return {"against": "IPOPT on the same NLP (shadow solves, no time budget)", "steps": len(checked),
+            "steps_compared": compared, "identical_closed_loop": identical,
+            "passed": bool(identical and checked and not bad and not conv_mismatch),
+            "converged_mismatch_steps": conv_mismatch, "n_failing_steps": len(bad), "failing_steps": bad[:20],
+            "max_cost_rel_diff": max(cost_rel) if cost_rel else None,
+            "max_first_input_dev_over_scale": u_dev.max(axis=0).tolist() if len(u_dev) else None,
+            "first_failure": first}
 
 
 def same_solution(fast: dict, base: dict, u_scale: np.ndarray) -> dict:
@@ -801,7 +881,7 @@ def evaluate_targets(runs: list[dict]) -> list[dict]:
             elif qty == "qp_failures":
                 value = (v.get("rti") or {}).get("qp_failures")
             elif qty == "same_solution_vs_ipopt":
-                check = run.get("same_solution_vs_ipopt", {}).get(variant)
+                check = v.get("same_solution_shadow") or run.get("same_solution_vs_ipopt", {}).get(variant)
                 value = None if check is None else float(check["passed"])
             elif qty == "converged_share":
                 value = v["converged_share"]
@@ -830,13 +910,15 @@ def flat_records(runs: list[dict]) -> list[dict]:
     for run in runs:
         for name, res in run["variants"].items():
             t = res["solve_time_ms"]
-            check = None
+            check = vs_ipopt = None
             if name not in APPROXIMATE_VARIANTS:
                 # against IPOPT: the ltplan variant, unless it did not converge at every step (its
                 # time budget, T_s, on a loaded machine): then paper-style (IPOPT without one)
                 vs_ipopt = run.get("same_solution_vs_ipopt", {}).get(name)
                 ipopt_whole = run["variants"].get(REFERENCE, {}).get("converged_share") == 1.0
                 check = vs_ipopt if vs_ipopt is not None and ipopt_whole else run["same_solution"].get(name) or vs_ipopt
+                # the step-by-step check on the same NLP, where it ran (ShadowCheckProbe)
+                check = res.get("same_solution_shadow") or check
             share = res.get("solver_share") or {}
             rti = res.get("rti") or {}
             q = run.get("rti_quality", {}).get(name) or {}
@@ -847,6 +929,7 @@ def flat_records(runs: list[dict]) -> list[dict]:
                 "first_ms": t["first"], "converged_share": res["converged_share"],
                 "same_solution": None if check is None else bool(check["passed"]),
                 "same_solution_against": None if check is None else check["against"],
+                "same_solution_closed_loop": None if vs_ipopt is None else bool(vs_ipopt["passed"]),
                 "iterations_mean": res["iterations_mean"],
                 "solver_ms_median": share.get("solver_ms_median"),
                 "python_rest_ms_median": share.get("python_rest_ms_median"),
@@ -1120,6 +1203,19 @@ def format_report(result: dict) -> str:
                 lines.append(f"    first of {s['n_failing_steps']} failing steps: {ff['step']}, {what}; cost rel diff "
                              f"{ff['cost_rel_diff']:.1e}, |du0|/scale {max(ff['first_input_dev_over_scale']):.1e}, "
                              f"closed-loop |dy_e| up to it {_f(ff['closed_loop_y_e_diff_m_before'], '{:.1e}')} m")
+        for name, res in run["variants"].items():
+            sh = res.get("same_solution_shadow")
+            if sh:
+                du = sh["max_first_input_dev_over_scale"]
+                lines.append(f"  same solution {name} vs {sh['against']}: {'PASS' if sh['passed'] else 'FAIL'} "
+                             f"({sh['steps_compared']}/{sh['steps']} steps both converged; max cost rel diff "
+                             f"{_f(sh['max_cost_rel_diff'], '{:.1e}')}, max |du0|/scale "
+                             f"{_f(None if du is None else max(du), '{:.1e}')}; repeat of the timed closed loop "
+                             f"{'identical' if sh['identical_closed_loop'] else 'NOT identical'}"
+                             + (f"; converged differs at steps {sh['converged_mismatch_steps'][:10]}"
+                                if sh["converged_mismatch_steps"] else "")
+                             + (f"; {sh['n_failing_steps']} steps differ, first {sh['first_failure']['step']}"
+                                if sh["first_failure"] else "") + ")")
         for name, qd in run.get("rti_quality", {}).items():
             lines += _format_rti_quality(name, qd)
         lines.append("")
@@ -1222,7 +1318,9 @@ def main(argv: list[str] | None = None) -> int:
                          "record per (planner, N, variant)")
     ap.add_argument("--rti-shadow", choices=RTI_SHADOW_MODES, default="separate",
                     help="ltplan-rti quality loss: shadow IPOPT solves in a repeat of the timed closed loop "
-                         "(separate, default), in the timed run itself (same), or none (off)")
+                         "(separate, default), in the timed run itself (same), or none (off); unless off, "
+                         "ltplan-sqp's closed loop is also repeated with an IPOPT solve of the same NLP at every "
+                         "step (its same-solution check)")
     ap.add_argument("--hpipm-dir", default="auto",
                     help="HPIPM + BLASFEO of ltplan's fused SQP/RTI step (LTPLAN_HPIPM_DIR, "
                          "ltplan.solvers.fused): 'auto' (default: $LTPLAN_HPIPM_DIR, else the AVX2 pair that "

@@ -216,3 +216,38 @@ def test_paper_style_bound_multipliers_map_to_lam_x(bench):
     assert a.solved.success and b.solved.success
     assert np.abs(ref._duals[0]).max() > 1.0  # the bound is active
     np.testing.assert_allclose(paper._duals[0], ref._duals[0], atol=1e-4 * np.abs(ref._duals[0]).max())
+
+
+def _step(cost, u, success=True, shadow=None, status="sqp converged"):
+    rec = {"success": success, "status": status, "cost": cost, "first_input": list(u)}
+    if shadow is not None:
+        rec["quality"] = {"shadow_success": shadow[0], "shadow_cost": shadow[1], "shadow_first_input": list(shadow[2])}
+    return rec
+
+
+def test_the_shadow_same_solution_check_judges_each_step_on_its_own(bench):
+    u_scale = np.array([1.0, 10.0])
+    timed = [_step(1.0, [0.1, 2.0]), _step(2.0, [0.2, 3.0]), _step(3.0, [0.3, 4.0])]
+    agree = [dict(r, quality={"shadow_success": True, "shadow_cost": r["cost"] * (1 + 1e-6),
+                              "shadow_first_input": list(r["first_input"])}) for r in timed]
+    ok = bench.same_solution_shadow(timed, agree, u_scale)
+    assert ok["passed"] and ok["steps_compared"] == 3 and ok["identical_closed_loop"]
+    # one step with another optimum fails that step only
+    other = [dict(q) for q in agree]
+    other[1] = dict(other[1], quality=dict(other[1]["quality"], shadow_cost=2.1))
+    res = bench.same_solution_shadow(timed, other, u_scale)
+    assert not res["passed"] and res["failing_steps"] == [1] and res["first_failure"]["step"] == 1
+    # IPOPT failing where the SQP converged (or the reverse) is a mismatch, not a comparison
+    miss = [dict(q) for q in agree]
+    miss[2] = dict(miss[2], quality=dict(miss[2]["quality"], shadow_success=False))
+    res = bench.same_solution_shadow(timed, miss, u_scale)
+    assert not res["passed"] and res["converged_mismatch_steps"] == [2] and res["steps_compared"] == 2
+    # a budget-cut feasible iterate is not converged
+    cut = [dict(q) for q in agree]
+    cut[0] = dict(cut[0], status=bench.SQP_FEASIBLE_ITERATE + " (time budget)")
+    assert bench.same_solution_shadow(timed, cut, u_scale)["converged_mismatch_steps"] == [0]
+    # a repeat that is not the timed closed loop cannot pass
+    moved = [dict(q) for q in agree]
+    moved[2] = dict(moved[2], first_input=[0.31, 4.0])
+    assert not bench.same_solution_shadow(timed, moved, u_scale)["identical_closed_loop"]
+    assert not bench.same_solution_shadow(timed, moved, u_scale)["passed"]
