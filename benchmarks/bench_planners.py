@@ -131,8 +131,9 @@ APPROXIMATE_VARIANTS = ("ltplan-rti", "ltplan-rti-osqp", "acados-rti")
 ACADOS_VARIANTS = {"acados-sqp": "SQP", "acados-rti": "SQP_RTI"}
 #: Converged variants checked step by step against IPOPT (``ltplan``) besides paper-style.
 IPOPT_CHECKED = ("ltplan-sqp", "acados-sqp", "ltplan-fatrop", "ltplan-nocodegen")
-#: The closed loop an approximate variant is compared with: the first of these that was run.
-CONVERGED_REFERENCES = ("ltplan", "ltplan-nocodegen", "paper-style")
+#: The closed loop an approximate variant is compared with: the first of these that was run and
+#: converged at every step (else the first that was run).
+CONVERGED_REFERENCES = ("ltplan", "ltplan-sqp", "ltplan-nocodegen", "paper-style")
 #: Not run by default: the paper-style problem with every stage's MX graph inlined into one
 #: expression (as if the expressions were written out in Opti) instead of one call per stage.
 EXTRA_VARIANTS = ("paper-style-inline", "ltplan-sqp-wheel")
@@ -1012,6 +1013,9 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
                     if variant in run["variants"]:
                         run["same_solution_vs_ipopt"][variant] = same_solution(run["variants"][variant], ref, u_scale)
             converged = [run["variants"][v] for v in CONVERGED_REFERENCES if v in run["variants"]]
+            # the converged closed loop: the first reference that converged at every step (a step
+            # cut by the time budget and served by a fallback plan makes a closed loop of its own)
+            converged.sort(key=lambda r: r.get("converged_share") != 1.0)
             for variant, res in run["variants"].items():
                 if variant in APPROXIMATE_VARIANTS:
                     run["rti_quality"][variant] = rti_quality(res, converged)
