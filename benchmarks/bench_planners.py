@@ -694,14 +694,10 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
         quality = [r.get("quality") for r in recs]
         if rti_shadow == "separate":  # the same closed loop again, with the shadow solves
             _, _, qrecs, qlog, _ = _run_closed_loop(variant, scenario, vehicle, progress, True, variant + " shadow")
-            ua = np.array([r["first_input"] for r in recs], dtype=float)
-            ub = np.array([r["first_input"] for r in qrecs], dtype=float)
-            same_shape = ua.shape == ub.shape
+            same_inputs, max_diff = _repeat_inputs(recs, qrecs)
             out["quality_run"] = {
-                "identical_closed_loop": bool(same_shape and np.array_equal(ua, ub, equal_nan=True)
-                                              and np.array_equal(log.column("y_e"), qlog.column("y_e"))),
-                "max_first_input_diff": float(np.nanmax(np.abs(ua - ub))) if same_shape and ua.size else None,
-                "wall_time_s": qlog.wall_time_s}
+                "identical_closed_loop": bool(same_inputs and np.array_equal(log.column("y_e"), qlog.column("y_e"))),
+                "max_first_input_diff": max_diff, "wall_time_s": qlog.wall_time_s}
             quality = [r.get("quality") for r in qrecs]
         out["per_step"]["quality"] = quality
     if variant in SHADOW_CHECKED and rti_shadow != "off":  # the same closed loop again, checked step by step
@@ -713,14 +709,31 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
     return out
 
 
+def _repeat_inputs(recs: list[dict], repeat: list[dict]) -> tuple[bool, float | None]:
+    """Whether a repeat of a closed loop applied the same first inputs at every step, and the
+    largest difference (None when the runs differ in length)."""
+    ua = np.array([r["first_input"] for r in recs], dtype=float)
+    ub = np.array([r["first_input"] for r in repeat], dtype=float)
+    if ua.shape != ub.shape:
+        return False, None
+    return bool(np.array_equal(ua, ub, equal_nan=True)), float(np.nanmax(np.abs(ua - ub))) if ua.size else None
+
+
+def _deviation(cost, cost_ref, u0, u0_ref, u_scale: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """One step against its reference: (cost rel. diff, cost diff over its tolerance
+    ``COST_RTOL |J_ref| + COST_ATOL``, ``|u0 - u0_ref| / u_scale``); the step agrees when the second
+    is <= 1 and every entry of the third <= INPUT_TOL."""
+    diff = abs(cost - cost_ref)
+    return (diff / max(abs(cost_ref), 1e-300), diff / (COST_RTOL * abs(cost_ref) + COST_ATOL),
+            np.abs(np.subtract(u0, u0_ref)) / u_scale)
+
+
 def same_solution_shadow(recs: list[dict], checked: list[dict], u_scale: np.ndarray) -> dict:
     """The step-by-step check of a converged variant against IPOPT on the same NLP
     (:class:`ShadowCheckProbe`): ``checked`` is a repeat of the timed closed loop ``recs`` with the
     shadow solves (it must give the same first inputs). Passed: at every step both converged,
     ``|J - J_ipopt| <= COST_RTOL |J_ipopt| + COST_ATOL`` and ``|u0_i - u0_ipopt,i| <= INPUT_TOL u_scale_i``."""
-    ua = np.array([r["first_input"] for r in recs], dtype=float)
-    ub = np.array([r["first_input"] for r in checked], dtype=float)
-    identical = bool(ua.shape == ub.shape and np.array_equal(ua, ub, equal_nan=True))
+    identical = _repeat_inputs(recs, checked)[0]
     conv_mismatch, bad, cost_rel, u_dev, compared = [], [], [], [], 0
     first = None
     for k, r in enumerate(checked):
@@ -734,10 +747,10 @@ def same_solution_shadow(recs: list[dict], checked: list[dict], u_scale: np.ndar
             continue
         compared += 1
         c, cr = float(r["cost"]), float(q["shadow_cost"])
-        cost_rel.append(abs(c - cr) / max(abs(cr), 1e-300))
-        du = np.abs(np.subtract(r["first_input"], q["shadow_first_input"])) / u_scale
+        rel, excess, du = _deviation(c, cr, r["first_input"], q["shadow_first_input"], u_scale)
+        cost_rel.append(rel)
         u_dev.append(du)
-        if abs(c - cr) > COST_RTOL * abs(cr) + COST_ATOL or np.any(du > INPUT_TOL):
+        if excess > 1.0 or np.any(du > INPUT_TOL):
             bad.append(k)
             if first is None:
                 first = {"step": k, "cost_rel_diff": cost_rel[-1], "first_input_dev_over_scale": du.tolist(),
@@ -760,10 +773,10 @@ def same_solution(fast: dict, base: dict, u_scale: np.ndarray) -> dict:
     conv_mismatch = [k for k in range(n) if pf["converged"][k] != pb["converged"][k]]
     cost_rel, cost_excess, u_dev = [], [], []
     for k in both:
-        cf, cb = pf["cost"][k], pb["cost"][k]
-        cost_rel.append(abs(cf - cb) / max(abs(cb), 1e-300))
-        cost_excess.append(abs(cf - cb) / (COST_RTOL * abs(cb) + COST_ATOL))
-        u_dev.append(np.abs(np.subtract(pf["first_input"][k], pb["first_input"][k])) / u_scale)
+        rel, excess, du = _deviation(pf["cost"][k], pb["cost"][k], pf["first_input"][k], pb["first_input"][k], u_scale)
+        cost_rel.append(rel)
+        cost_excess.append(excess)
+        u_dev.append(du)
     u_dev = np.array(u_dev).reshape(-1, len(u_scale))
     bad = [k for k, e, d in zip(both, cost_excess, u_dev) if e > 1.0 or np.any(d > INPUT_TOL)]
     y_dev = np.abs(np.subtract(pf["y_e"][:n], pb["y_e"][:n]))

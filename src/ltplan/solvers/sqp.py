@@ -362,17 +362,18 @@ class SqpBackend:
     def _line_search(self, p, w, d, f0, g0, f1, viol1, grad, lam_qp_x, lam_qp_g, lbx, ubx, mu, watchdog=0):
         """The l1-merit backtracking line search of a step ``d`` whose full-step cost is ``f1`` and
         whose full-step (max, l1) violation is ``viol1``; returns (step length, penalty, merit time
-        [s], whether the full step descended). ``watchdog > 0``: the full step is taken even
-        without descent."""
+        [s], the next iteration's watchdog count). ``watchdog > 0``: the full step is taken even
+        without descent (and the count goes down by one); a descending full step resets the count
+        to :data:`WATCHDOG_STEPS`, a backtracked step sets it to 0."""
         nlp = self.nlp
         mu = max(mu, 1.1 * max(np.abs(lam_qp_g).max(initial=0.0), np.abs(lam_qp_x).max(initial=0.0)))
         _, v0 = nlp.violation(g0, w, lbx, ubx)
         phi0, slope = f0 + mu * v0, float(grad @ d) - mu * v0
         noise = MERIT_NOISE * max(1.0, abs(phi0))  # rounding in f and g near the solution
         if f1 + mu * viol1[1] <= phi0 + ARMIJO * slope + noise:
-            return 1.0, mu, 0.0, True
+            return 1.0, mu, 0.0, WATCHDOG_STEPS
         if watchdog > 0:
-            return 1.0, mu, 0.0, False
+            return 1.0, mu, 0.0, watchdog - 1
         alpha, t_merit = 1.0, 0.0
         while alpha > ALPHA_MIN:
             alpha *= BACKTRACK
@@ -381,8 +382,8 @@ class SqpBackend:
             t_merit += time.perf_counter() - t0
             if float(fa) + mu * nlp.violation(np.asarray(ga).ravel(), w + alpha * d, lbx, ubx)[1] \
                     <= phi0 + ARMIJO * alpha * slope + noise:
-                return alpha, mu, t_merit, False
-        return ALPHA_MIN, mu, t_merit, False  # the smallest step anyway (no restoration phase)
+                return alpha, mu, t_merit, 0
+        return ALPHA_MIN, mu, t_merit, 0  # the smallest step anyway (no restoration phase)
 
     def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
         """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
@@ -446,10 +447,8 @@ class SqpBackend:
                 it, exact_iters = it + 1, exact_iters + (1 if exact else 0)
                 success, status = True, "converged"
                 break
-            alpha, mu, tm, descent = self._line_search(p, w, d, f0, g0, f1, viol1, out["grad"],
-                                                       lqx, lqg, lbx, ubx, mu, 0 if exact else watchdog)
-            watchdog = WATCHDOG_STEPS if descent else max(watchdog - 1, 0)
-            watchdog = 0 if alpha < 1.0 else watchdog  # (backtracking until a full step descends)
+            alpha, mu, tm, watchdog = self._line_search(p, w, d, f0, g0, f1, viol1, out["grad"],
+                                                        lqx, lqg, lbx, ubx, mu, 0 if exact else watchdog)
             t_merit += tm
             if exact and alpha < 1.0:  # the exact step not accepted in full: Gauss-Newton from here
                 exact, blocked, checked = False, True, True
@@ -562,10 +561,8 @@ class SqpBackend:
             trial = self.nlp.linearise(w + d, p, lam_qp_g)
             t_lin += time.perf_counter() - t0
             viol1 = nlp.violation(np.asarray(trial[2]).ravel(), w + d, lbx, ubx)
-            alpha, mu, tm, descent = self._line_search(p, w, d, f, g, float(trial[4]), viol1,
-                                                       grad, lam_qp_x, lam_qp_g, lbx, ubx, mu, watchdog)
-            watchdog = WATCHDOG_STEPS if descent else max(watchdog - 1, 0)
-            watchdog = 0 if alpha < 1.0 else watchdog
+            alpha, mu, tm, watchdog = self._line_search(p, w, d, f, g, float(trial[4]), viol1,
+                                                        grad, lam_qp_x, lam_qp_g, lbx, ubx, mu, watchdog)
             t_merit += tm
             w = w + alpha * d
             lam_x, lam_g = lam_x + alpha * (lam_qp_x - lam_x), lam_g + alpha * (lam_qp_g - lam_g)
