@@ -139,6 +139,11 @@ CONVERGED_REFERENCES = ("ltplan", "ltplan-sqp", "ltplan-nocodegen", "paper-style
 EXTRA_VARIANTS = ("paper-style-inline", "ltplan-sqp-wheel")
 PLANNERS = ("particle", "kinematic", "new")
 BASELINE = "paper-style"
+#: Wall-time budget [s] of a paper-style closed loop (``--baseline-budget-s``): the run stops
+#: between steps after it, and its statistics are over the steps it made. The new planner at
+#: N = 25 takes about 0.6 s per step paper-style (about 4 min for 200 steps).
+BASELINE_BUDGET_S = 60.0
+BASELINE_VARIANTS = ("paper-style", "paper-style-inline")
 REFERENCE = "ltplan"
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "planners.json"
 
@@ -606,9 +611,10 @@ def _lib(compiled) -> dict | None:
 
 
 def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, shadow: bool, label: str,
-                     shadow_check: bool = False):
+                     shadow_check: bool = False, max_wall_s: float | None = None):
     """Build ``variant``'s planner and run the scenario through it, recording every step
-    (``shadow_check``: with the :class:`ShadowCheckProbe` around its back end)."""
+    (``shadow_check``: with the :class:`ShadowCheckProbe` around its back end; ``max_wall_s``:
+    stop between steps after that much wall time)."""
     t0 = time.perf_counter()
     planner = make_planner(variant, vehicle, scenario.planner, shadow)
     if shadow_check:
@@ -622,7 +628,7 @@ def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, 
         if progress and (k % 20 == 0 or k == n):
             print(f"\r    {label:<17} step {k:>3}/{n}", end="", file=sys.stderr, flush=True)
 
-    log = simulate(scenario, planner=planner, progress=show)
+    log = simulate(scenario, planner=planner, progress=show, max_wall_s=max_wall_s)
     if progress:
         print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
     return planner, recorder, recs, log, build_s
@@ -637,12 +643,14 @@ RTI_SHADOW_MODES = ("separate", "same", "off")
 
 
 def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = False,
-                rti_shadow: str = "separate") -> dict:
-    """Build ``variant``'s planner, run the scenario through it and return its numbers."""
+                rti_shadow: str = "separate", baseline_budget_s: float | None = BASELINE_BUDGET_S) -> dict:
+    """Build ``variant``'s planner, run the scenario through it and return its numbers
+    (``baseline_budget_s``: the paper-style variants' wall-time budget, None: none)."""
     if rti_shadow not in RTI_SHADOW_MODES:
         raise ValueError(f"rti_shadow must be one of {RTI_SHADOW_MODES}, not {rti_shadow!r}")
+    budget = baseline_budget_s if variant in BASELINE_VARIANTS else None
     planner, recorder, recs, log, build_s = _run_closed_loop(variant, scenario, vehicle, progress,
-                                                             rti_shadow == "same", variant)
+                                                             rti_shadow == "same", variant, max_wall_s=budget)
     compiled = getattr(recorder._ocp, "compiled", None)
     is_rti = isinstance(recorder._ocp, RtiProbe)
     is_peer = isinstance(recorder._ocp, AcadosProbe)
@@ -658,6 +666,8 @@ def run_variant(variant: str, scenario: Scenario, vehicle, progress: bool = Fals
                   f"acados-{ACADOS_VARIANTS[variant]}-gauss-newton-hpipm" if is_peer else getattr(recorder._ocp, "graph", None)),
         "compiled": _lib(compiled),
         "steps": len(recs), "wall_time_s": log.wall_time_s, "interrupted": log.interrupted,
+        "wall_budget_s": budget,
+        "cut_by_wall_budget": bool(budget is not None and log.interrupted and log.wall_time_s >= budget),
         "solve_time_ms": _stats_ms(st),
         "iterations_mean": float(iters.mean()) if len(iters) else None,
         "iterations_max": int(iters.max()) if len(iters) else None,
@@ -780,7 +790,9 @@ def same_solution(fast: dict, base: dict, u_scale: np.ndarray) -> dict:
     u_dev = np.array(u_dev).reshape(-1, len(u_scale))
     bad = [k for k, e, d in zip(both, cost_excess, u_dev) if e > 1.0 or np.any(d > INPUT_TOL)]
     y_dev = np.abs(np.subtract(pf["y_e"][:n], pb["y_e"][:n]))
-    passed = bool(n > 0 and n == fast["steps"] == base["steps"] and not bad and not conv_mismatch and both)
+    # a baseline cut by its wall budget is compared over the steps it made
+    passed = bool(n > 0 and n == base["steps"] and (n == fast["steps"] or base.get("cut_by_wall_budget"))
+                  and not bad and not conv_mismatch and both)
     first = None
     if bad:  # what happened at the first failing step (after it the closed loops may differ)
         k = bad[0]
@@ -965,7 +977,8 @@ def _run_peer_variant(variant: str, model: str, N: int, duration_s: float, a_y_m
 
 
 def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, duration_s: float = 20.0,
-                  a_y_max_g="paper", progress: bool = False, echo=print, rti_shadow: str = "separate") -> dict:
+                  a_y_max_g="paper", progress: bool = False, echo=print, rti_shadow: str = "separate",
+                  baseline_budget_s: float | None = BASELINE_BUDGET_S) -> dict:
     """Run every (planner, N) through every variant; returns the result document (see JSON)."""
     vehicle = load_vehicle("suv")
     result = {"benchmark": "ltplan planners (Experiment 4)",
@@ -975,6 +988,7 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
               "settings": {"scenario": "paper", "vehicle": vehicle.name, "duration_s": duration_s,
                            "a_y_max_g": a_y_max_g, "planners": list(planners), "horizons": list(horizons),
                            "variants": list(variants), "rti_shadow": rti_shadow,
+                           "baseline_budget_s": baseline_budget_s,
                            "statistics": "median/p95/max/mean over steps 2..n (warm-started); "
                                          "'first' is step 1 (cold); 'mean_all' includes it",
                            "solve_time": "wall time of the solver call (ltplan: nlpsol call; "
@@ -998,7 +1012,7 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
                     if variant in ACADOS_VARIANTS:  # in a child process (acados_peer.run_variant_in_child)
                         res = _run_peer_variant(variant, model, N, duration_s, a_y_max_g, rti_shadow)
                     else:
-                        res = run_variant(variant, sc, vehicle, progress, rti_shadow)
+                        res = run_variant(variant, sc, vehicle, progress, rti_shadow, baseline_budget_s)
                 except PeerUnavailable as exc:
                     run.setdefault("unavailable", {})[variant] = str(exc)
                     echo(f"    {variant:<17} not run: {exc}", flush=True)
@@ -1028,7 +1042,7 @@ def run_benchmark(planners=PLANNERS, horizons=(13, 25), variants=VARIANTS, durat
             converged = [run["variants"][v] for v in CONVERGED_REFERENCES if v in run["variants"]]
             # the converged closed loop: the first reference that converged at every step (a step
             # cut by the time budget and served by a fallback plan makes a closed loop of its own)
-            converged.sort(key=lambda r: r.get("converged_share") != 1.0)
+            converged.sort(key=lambda r: (r.get("converged_share") != 1.0, bool(r.get("cut_by_wall_budget"))))
             for variant, res in run["variants"].items():
                 if variant in APPROXIMATE_VARIANTS:
                     run["rti_quality"][variant] = rti_quality(res, converged)
@@ -1150,6 +1164,10 @@ def format_report(result: dict) -> str:
                          f"{_f(t['mean']):>8}{_f(res['iterations_mean'], '{:.1f}'):>7}"
                          f"{_f(None if conv is None else 100 * conv, '{:.1f}'):>7}"
                          f"{_f(ratio and ratio['median'], '{:.1f}x'):>14}{_f(ratio and ratio['mean'], '{:.1f}x'):>15}")
+        for name, res in run["variants"].items():
+            if res.get("cut_by_wall_budget"):
+                lines.append(f"  {name}: stopped by its {res['wall_budget_s']:g} s wall-time budget after "
+                             f"{res['steps']} of {run['steps']} steps (--baseline-budget-s); its numbers cover those")
         for name, res in run["variants"].items():
             for key, what in (("compiled", "C solver"), ("compiled_ipopt", "C solver of its IPOPT steps")):
                 c = res.get(key)
@@ -1323,7 +1341,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizons", nargs="+", type=int, default=[13, 25], help="horizons N (default: 13 25)")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated time per run [s] (default 20: 200 steps)")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS + EXTRA_VARIANTS,
-                    help="solver variants (default: ltplan ltplan-fatrop ltplan-rti ltplan-nocodegen paper-style; the "
+                    help=f"solver variants (default: {' '.join(VARIANTS)}; the "
                          "same-solution check needs paper-style, the RTI closed-loop comparison a converged "
                          "variant; paper-style-inline: paper-style with the stages' MX graphs inlined "
                          "instead of called)")
@@ -1343,9 +1361,15 @@ def main(argv: list[str] | None = None) -> int:
                          "ltplan.solvers.fused): 'auto' (default: $LTPLAN_HPIPM_DIR, else the AVX2 pair that "
                          "benchmarks/install_acados.sh makes in the acados folder's hpipm-blasfeo/ if it is "
                          "there, else the CasADi wheel's), 'wheel', or a directory")
+    ap.add_argument("--baseline-budget-s", type=float, default=BASELINE_BUDGET_S,
+                    help=f"wall-time budget of each paper-style closed loop [s] (default {BASELINE_BUDGET_S:g}; "
+                         "0: none): it stops between steps after it, and its statistics and the same-solution "
+                         "check against it cover the steps it made")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
     choose_hpipm_dir(args.hpipm_dir)
+    if args.baseline_budget_s < 0:
+        ap.error(f"--baseline-budget-s must be >= 0 (0: none), not {args.baseline_budget_s:g}")
     a_y = args.a_y_max_g
     if a_y != "paper":
         a_y = None if a_y.lower() == "none" else float(a_y)
@@ -1354,7 +1378,7 @@ def main(argv: list[str] | None = None) -> int:
     echo = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     result = run_benchmark(args.planners, tuple(args.horizons), variants, args.duration, a_y,
                            progress=not args.quiet and sys.stderr.isatty(), echo=echo,
-                           rti_shadow=args.rti_shadow)
+                           rti_shadow=args.rti_shadow, baseline_budget_s=args.baseline_budget_s or None)
     report = format_report(result)
     print(report)
     result["report"] = report

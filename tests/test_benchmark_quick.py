@@ -251,3 +251,23 @@ def test_the_shadow_same_solution_check_judges_each_step_on_its_own(bench):
     moved[2] = dict(moved[2], first_input=[0.31, 4.0])
     assert not bench.same_solution_shadow(timed, moved, u_scale)["identical_closed_loop"]
     assert not bench.same_solution_shadow(timed, moved, u_scale)["passed"]
+
+
+def test_a_baseline_cut_by_its_wall_budget_is_compared_over_the_steps_it_made(bench, result):
+    """--baseline-budget-s: the paper-style closed loop stops between steps once over its budget
+    (here after its first step), says so, and the same-solution check covers the steps it made;
+    a baseline that is shorter for another reason still fails the check."""
+    from ltplan.vehicle import load_vehicle
+
+    sc = bench.paper_scenario("particle", 13, 1.5)
+    cut = bench.run_variant("paper-style", sc, load_vehicle("suv"), baseline_budget_s=1e-9)
+    assert cut["steps"] == 1 and cut["cut_by_wall_budget"] and cut["wall_budget_s"] == 1e-9
+    run = result["runs"][0]
+    full, u_scale = run["variants"]["ltplan-nocodegen"], np.array(run["variants"]["ltplan-nocodegen"]["u_scale"])
+    check = bench.same_solution(full, cut, u_scale)
+    assert check["steps"] == 1 and check["passed"]
+    shorter = dict(cut, cut_by_wall_budget=False)
+    assert not bench.same_solution(full, shorter, u_scale)["passed"]
+    # the full-length baseline of the module's run was not cut
+    assert run["variants"]["paper-style"]["cut_by_wall_budget"] is False
+    assert result["settings"]["baseline_budget_s"] == bench.BASELINE_BUDGET_S

@@ -74,3 +74,8 @@ def test_outcome_precedence():
     collided = _log([(FALLBACK_NONE, 0.0), (FALLBACK_EMERGENCY, 1.0)])
     collided.interrupted = True
     assert collided.outcome == OUTCOME_COLLISION  # a collision anywhere outranks everything
+
+
+def test_a_wall_time_limit_stops_between_steps_and_keeps_the_log():
+    log = ltplan.simulate(_short("particle"), max_wall_s=0.0)
+    assert log.n_steps == 1 and log.interrupted and log.outcome == OUTCOME_INTERRUPTED

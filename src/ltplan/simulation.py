@@ -207,7 +207,7 @@ def log_units(model: VehicleModel, n_obstacles: int, traits: PlannerTraits | Non
 
 def simulate(scenario: Scenario, planner: Planner | None = None, plant: Plant | None = None,
              progress: Callable[[int, int, dict], None] | None = None,
-             on_row: Callable[[dict], None] | None = None) -> SimLog:
+             on_row: Callable[[dict], None] | None = None, max_wall_s: float | None = None) -> SimLog:
     """Run ``scenario`` for its duration and return the log.
 
     ``planner``: default ``Planner(scenario.vehicle, scenario.planner, scenario.solver)``; the
@@ -218,6 +218,8 @@ def simulate(scenario: Scenario, planner: Planner | None = None, plant: Plant | 
     write each row as it is made (incremental CSV). Ctrl-C stops the run, keeping the log so far
     (``SimLog.interrupted``). The run also stops early on a numerical failure or once the ego
     has braked to a stop on the emergency plan (module docstring; ``SimLog.outcome``).
+    ``max_wall_s``: stop between steps once the run has taken this many seconds of wall time; the
+    log so far is kept and counts as interrupted.
     """
     planner = planner or Planner(scenario.vehicle, scenario.planner, scenario.solver)
     cfg, vehicle = planner.config, planner.vehicle
@@ -270,6 +272,9 @@ def simulate(scenario: Scenario, planner: Planner | None = None, plant: Plant | 
                 if progress:
                     progress(k + 1, n_steps, row)
                 if failure or log.stop_reason:
+                    break
+                if max_wall_s is not None and time.perf_counter() - t_start >= max_wall_s:
+                    log.interrupted = True
                     break
                 x = x_next
                 u_prev = u
