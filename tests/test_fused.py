@@ -58,6 +58,14 @@ def test_compiled_step_equals_the_uncompiled_graph(kinematic):
     lin = nlp.linearise(w, p, lam)
     np.testing.assert_allclose(out["g"], np.asarray(lin[2]).ravel(), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(out["grad_lag"], np.asarray(lin[5]).ravel(), rtol=1e-10, atol=1e-10)
+    # the KKT measures at the full step, computed in C, are the NumPy ones of the SQP's loop
+    w1 = w + out["d"]
+    dual, primal = backend._kkt(out["grad_lag1"], out["lam_x"], out["lam_g_qp"], out["g1"], w1, lbx, ubx)
+    worst, l1 = nlp.violation(out["g1"], w1, lbx, ubx)
+    assert primal == worst and primal > 0.0 and dual > 0.0
+    np.testing.assert_allclose(out["kkt1"], [dual, worst, l1], rtol=1e-12)
+    assert out["sum_qp"][0] == pytest.approx(out["d"].sum() + out["lam_x"].sum() + out["lam_g_qp"].sum(), rel=1e-12)
+    assert fs.qp_summary() == (fs.qp_status, fs.qp_iterations, fs.qp_ok)
 
 
 def test_fused_sqp_reaches_ipopts_optimum(kinematic, reference):

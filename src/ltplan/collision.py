@@ -137,6 +137,27 @@ SIDE_MARGIN_M = 0.05
 _ROOT_EPS = 1e-12
 
 
+def _power(x, p: int):
+    """``x^p`` for the even exponent ``p``: by repeated squaring when ``p`` is a power of two (in
+    generated C a few multiplications instead of a ``pow`` call), else ``x ** p``."""
+    if p & (p - 1):
+        return x ** p
+    while p > 1:
+        x, p = x * x, p // 2
+    return x
+
+
+def _root(x, p: int):
+    """``x^(1/p)`` (``x >= 0``): by repeated square roots when ``p`` is a power of two, else
+    ``x ** (1 / p)``."""
+    if p & (p - 1):
+        return x ** (1.0 / p)
+    sqrt = ca.sqrt if _is_casadi(x) else np.sqrt
+    while p > 1:
+        x, p = sqrt(x), p // 2
+    return x
+
+
 def body_point_values(s, y_e, psi, offsets, node: dict, dl, dw) -> list:
     """Value ``((ds / dl)^p + (dy / dw)^2)^(1/p)`` (>= 1: outside; p = :data:`SUPER_ELLIPSE_POWER`)
     of each body point at ``offsets`` [m] along the body from the ego centre ``(s, y_e)`` [m] at
@@ -148,7 +169,7 @@ def body_point_values(s, y_e, psi, offsets, node: dict, dl, dw) -> list:
     for d in offsets:
         ds = (s + d * cos(psi) - node["s"]) / dl
         dy = (y_e + d * sin(psi) - node["y"]) / dw
-        values.append((ds ** p + dy ** 2 + _ROOT_EPS) ** (1.0 / p))
+        values.append(_root(_power(ds, p) + dy * dy + _ROOT_EPS, p))
     return values
 
 
@@ -158,7 +179,8 @@ def super_ellipse_through(half_l, half_w, side_margin_m):
     ``dw = half_w + side_margin_m``: ``dl = half_l / (1 - (half_w / dw)^2)^(1/p)`` (numbers or
     CasADi symbols)."""
     dw = half_w + side_margin_m
-    return half_l / (1.0 - (half_w / dw) ** 2) ** (1.0 / SUPER_ELLIPSE_POWER), dw
+    ratio = half_w / dw
+    return half_l / _root(1.0 - ratio * ratio, SUPER_ELLIPSE_POWER), dw
 
 
 class _BodyPointSlots:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import math
 import os
 import re
 import warnings
@@ -161,9 +162,12 @@ def _patch_source(source: str) -> str:
 
 def fused_function(nlp, qp_options: dict, name: str, trial: bool, hessian: str = "gauss-newton") -> ca.Function:
     """The MX function ``(w, p, lam_g, lbx, ubx) -> (d, lam_x, lam_g_qp, f, g, grad, grad_lag[,
-    f1, g1, grad_lag1])`` of one SQP iteration of ``nlp`` (a :class:`~.sqp.StagewiseNlp`); all in
-    its scaled units, outputs dense. ``hessian="exact"``: the QP gets the Lagrangian's Hessian at
-    ``(w, lam_g)`` instead of the Gauss-Newton one."""
+    f1, g1, grad_lag1, kkt1, sum_qp])`` of one SQP iteration of ``nlp`` (a
+    :class:`~.sqp.StagewiseNlp`); all in its scaled units, outputs dense. ``kkt1``: the KKT
+    measures at the full step ``w + d`` with the QP's multipliers, :func:`kkt_measures`;
+    ``sum_qp``: the sum of ``d`` and the QP's multipliers (finite unless one of them is not).
+    ``hessian="exact"``: the QP gets the Lagrangian's Hessian at ``(w, lam_g)`` instead of the
+    Gauss-Newton one."""
     w, p = ca.MX.sym("w", nlp.n_w), ca.MX.sym("p", nlp.problem.n_p)
     lam = ca.MX.sym("lam_g", nlp.lbg.size)
     lbx, ubx = ca.MX.sym("lbx", nlp.n_w), ca.MX.sym("ubx", nlp.n_w)
@@ -179,11 +183,27 @@ def fused_function(nlp, qp_options: dict, name: str, trial: bool, hessian: str =
     outs = [sol["x"], sol["lam_x"], sol["lam_a"], f, g, grad, grad_lag]
     names = ["d", "lam_x", "lam_g_qp", "f", "g", "grad", "grad_lag"]
     if trial:
-        f1, g1, gl1 = nlp.trial_sx(w + sol["x"], p, sol["lam_a"])
-        outs += [f1, g1, gl1]
-        names += ["f1", "g1", "grad_lag1"]
+        w1 = w + sol["x"]
+        f1, g1, gl1 = nlp.trial_sx(w1, p, sol["lam_a"])
+        kkt1 = kkt_measures(gl1, sol["lam_x"], sol["lam_a"], g1, nlp.lbg, nlp.ubg, w1, lbx, ubx)
+        sum_qp = ca.sum1(sol["x"]) + ca.sum1(sol["lam_x"]) + ca.sum1(sol["lam_a"])
+        outs += [f1, g1, gl1, kkt1, sum_qp]
+        names += ["f1", "g1", "grad_lag1", "kkt1", "sum_qp"]
     return ca.Function(name, [w, p, lam, lbx, ubx], [ca.densify(o) for o in outs],
                        ["w", "p", "lam_g", "lbx", "ubx"], names)
+
+
+def kkt_measures(grad_lag, lam_x, lam_g, g, lbg, ubg, w, lbx, ubx) -> ca.MX:
+    """``[dual, primal, l1]`` at ``w`` (CasADi expressions; the SQP's NumPy twins are
+    ``SqpBackend._kkt`` and ``StagewiseNlp.violation``): IPOPT's scaled dual infeasibility
+    ``max |grad_lag + lam_x| / s_d`` with ``s_d = max(100, mean |multiplier|) / 100``, the largest
+    constraint or bound violation and the violations' sum (scaled units; the l1 merit's)."""
+    n_mult = max(int(np.size(lbg)) + int(w.shape[0]), 1)
+    s_d = ca.fmax(100.0, (ca.sum1(ca.fabs(lam_g)) + ca.sum1(ca.fabs(lam_x))) / n_mult) / 100.0
+    vg = ca.fmax(ca.fmax(ca.DM(lbg) - g, g - ca.DM(ubg)), 0.0)
+    vx = ca.fmax(ca.fmax(lbx - w, w - ubx), 0.0)
+    return ca.vertcat(ca.mmax(ca.fabs(grad_lag + lam_x)) / s_d, ca.fmax(ca.mmax(vg), ca.mmax(vx)),
+                      ca.sum1(vg) + ca.sum1(vx))
 
 
 class FusedStep:
@@ -239,6 +259,14 @@ class FusedStep:
     def qp_residual(self) -> float:
         """HPIPM's largest residual of the last QP."""
         return float(np.max(self.info[2:]))
+
+    def qp_summary(self) -> tuple[int, int, bool]:
+        """(:attr:`qp_status`, :attr:`qp_iterations`, :attr:`qp_ok`) of the last QP, read at once."""
+        info = self.info.tolist()
+        if not all(math.isfinite(v) for v in info):
+            return self.qp_status, self.qp_iterations, self.qp_ok
+        status = int(info[0])
+        return status, int(info[1]), status == 0 or (status == 1 and max(info[2:]) <= QP_RESIDUAL_OK)
 
     @property
     def qp_ok(self) -> bool:

@@ -388,9 +388,7 @@ class SqpBackend:
     def _solve_fused(self, p, w, lam_x, lam_g, lbx, ubx, rti, t_start):
         """The SQP iterations through the fused step (one C call each, :mod:`.fused`)."""
         opt = self.options
-        for step in (self.fused, self.fused_exact, self.fused_rti):
-            if step is not None:
-                step.inputs["p"][:], step.inputs["lbx"][:], step.inputs["ubx"][:] = p, lbx, ubx
+        ready = set()  # the steps whose p, lbx, ubx are this solve's
         max_iter = 1 if rti else opt.max_iter
         t_call = t_merit = 0.0
         qp_iters, qp_status, qp_failures, status, success = 0, "", 0, "failed", False
@@ -403,6 +401,9 @@ class SqpBackend:
         while True:
             fs = self.fused_exact if exact else (self.fused_rti if rti and self.fused_rti is not None else self.fused)
             inp = fs.inputs
+            if id(fs) not in ready:
+                inp["p"][:], inp["lbx"][:], inp["ubx"][:] = p, lbx, ubx
+                ready.add(id(fs))
             if it >= max_iter:
                 status = "rti" if rti else "max iterations"
                 break
@@ -419,11 +420,12 @@ class SqpBackend:
                 if dual_inf <= opt.tol and primal_inf <= opt.tol:
                     success, status, cost = True, "converged", f0
                     break
-            qp_iters += fs.qp_iterations
-            qp_status = str(fs.qp_status)
-            qp_ok = fs.qp_ok
+            status_code, n_qp, qp_ok = fs.qp_summary()
+            qp_iters += n_qp
+            qp_status = str(status_code)
             d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
-            finite = bool(np.isfinite(d.sum() + lqg.sum() + lqx.sum()))  # (a NaN or inf anywhere)
+            # (a NaN or inf anywhere; the trial step sums them in C)
+            finite = math.isfinite(out["sum_qp"][0]) if "sum_qp" in out else bool(np.isfinite(d.sum() + lqg.sum() + lqx.sum()))
             if exact and not (qp_ok and finite and self._curvature(d, lqx, lqg, out, w, lbx, ubx) > 0.0):
                 # a nonconvex QP HPIPM did not solve, or a step along negative curvature (towards
                 # a saddle point): Gauss-Newton (for the rest of this solve)
@@ -440,8 +442,8 @@ class SqpBackend:
                 status = "rti" if success else f"QP failed (HPIPM status {qp_status})"
                 break
             w1, f1 = w + d, float(out["f1"][0])
-            viol1 = self.nlp.violation(out["g1"], w1, lbx, ubx)  # (the full step's; the KKT test's too)
-            dual1, primal1 = self._kkt(out["grad_lag1"], lqx, lqg, out["g1"], w1, lbx, ubx, viol1[0])
+            dual1, primal1, l1_1 = out["kkt1"].tolist()  # (the full step's KKT measures, from C)
+            viol1 = (primal1, l1_1)
             if dual1 <= opt.tol and primal1 <= opt.tol:  # the full step lands on a KKT point: taken
                 w, lam_x, lam_g, cost = w1, lqx, lqg, f1
                 it, exact_iters = it + 1, exact_iters + (1 if exact else 0)
