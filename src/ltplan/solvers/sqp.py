@@ -340,12 +340,12 @@ class SqpBackend:
         cap), NaN otherwise."""
         return self.last_stats
 
-    def _kkt(self, grad_lag, lam_x, lam_g, g, w, lbx, ubx, primal=None) -> tuple[float, float]:
-        """IPOPT's scaled dual infeasibility and the primal infeasibility (``primal``: the latter,
-        when already known)."""
+    def _kkt(self, grad_lag, lam_x, lam_g, g, w, lbx, ubx) -> tuple[float, float]:
+        """IPOPT's scaled dual infeasibility and the primal infeasibility (the fused step computes
+        both in C at its full step, :func:`.fused.kkt_measures`)."""
         n_mult = lam_g.size + lam_x.size
         s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
-        primal = self.nlp.violation(g, w, lbx, ubx)[0] if primal is None else primal
+        primal = self.nlp.violation(g, w, lbx, ubx)[0]
         return float(np.abs(grad_lag + lam_x).max()) / s_d, primal
 
     def _curvature(self, d, lam_x, lam_g, out, w, lbx, ubx) -> float:
@@ -424,8 +424,9 @@ class SqpBackend:
             qp_iters += n_qp
             qp_status = str(status_code)
             d, lqx, lqg = out["d"].copy(), out["lam_x"].copy(), out["lam_g_qp"].copy()
-            # (a NaN or inf anywhere; the trial step sums them in C)
-            finite = math.isfinite(out["sum_qp"][0]) if "sum_qp" in out else bool(np.isfinite(d.sum() + lqg.sum() + lqx.sum()))
+            # (a NaN or inf anywhere; the step with a trial point sums them in C)
+            finite = (math.isfinite(out["sum_qp"][0]) if "sum_qp" in out
+                      else bool(np.isfinite(d.sum() + lqg.sum() + lqx.sum())))
             if exact and not (qp_ok and finite and self._curvature(d, lqx, lqg, out, w, lbx, ubx) > 0.0):
                 # a nonconvex QP HPIPM did not solve, or a step along negative curvature (towards
                 # a saddle point): Gauss-Newton (for the rest of this solve)
