@@ -163,9 +163,12 @@ def test_blocked_road_ends_in_a_stop_not_a_crawl(wall_logs, model):
 def test_a_planner_crawling_sideways_into_a_blocked_road_is_stopped():
     """The particle planner at the NLP's speed floor plans a way out at the end of its horizon
     and crawls sideways along the wall of cars; after CRAWL_LIMIT_S the run brakes it to a stop.
-    The crawl stop on its own: the blocked-road braking (on by default) stops it before it crawls."""
+    The crawl stop on its own: the blocked-road braking (on by default) stops it before it crawls.
+    Without the passing restart: here it is tried at every braking step (about 60 second solves,
+    three quarters of the run's time) and gives the same run (within 1e-5 m and m/s, the crawl
+    stop at 8.4 s either way)."""
     sc = ltplan.load_scenario(str(ltplan.suite.suite_dir() / "blocked_road.toml")).with_planner(
-        model="particle", blocked_road_stop=False)
+        model="particle", blocked_road_stop=False, passing_restart=False)
     log = simulate(sc)
     assert log.outcome == OUTCOME_STOPPED and not log.collided and log.crawl_stop_s is not None
     t, v = log.column("t"), log.column("speed")
