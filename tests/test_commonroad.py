@@ -126,7 +126,9 @@ def test_unrepresentable_elements_are_named(tmp_path, caplog):
 # runs, the checker's verdicts and ltplan's own
 # ------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("model", ["particle", "kinematic", "double_track", "new"])
+# ("double_track" is the same planner as "new": PlannerConfig canonicalises the name, so a
+# "double_track" case would repeat the "new" run step for step)
+@pytest.mark.parametrize("model", ["particle", "kinematic", "new"])
 def test_highway_runs_collision_free_on_road_to_the_goal_with_every_planner(model, tmp_path):
     sc = ltplan.load_scenario(str(HIGHWAY)).with_planner(model=model)
     log = simulate(sc)
