@@ -1,4 +1,4 @@
-"""Shared fixtures for the vehicle, tyre and model tests."""
+"""Shared fixtures for the vehicle, tyre and model tests, and the built-in scenarios' own runs."""
 
 from __future__ import annotations
 
@@ -32,3 +32,26 @@ def wheel_torque_share(suv) -> np.ndarray:
     """Fraction of the total drive force per wheel (fl, fr, rl, rr), split by static axle load."""
     fz_f, fz_r = suv.static_wheel_loads_N()
     return np.array([fz_f, fz_f, fz_r, fz_r]) / (2 * (fz_f + fz_r))
+
+
+@pytest.fixture(scope="session")
+def scenario_run(tmp_path_factory):
+    """``scenario_run(name)``: ``(scenario, run)`` of the built-in scenario ``name`` exactly as it
+    is loaded (the new planner at N = 25 over its own duration; ``run``: the RunOutput of
+    :func:`ltplan.runner.run_to_dir`, i.e. the log and ``ltplan run``'s CSV, summary and plan side
+    file, without plots). Run once per session: the paper run (20 s, 200 steps) and the curve run
+    (16 s) are each driven by more than one test (the viewer's target pages, the CommonRoad round
+    trips, the planner's curve test), which used to simulate them each on their own."""
+    from ltplan.runner import run_to_dir
+    from ltplan.scenario import load_scenario
+
+    runs = {}
+
+    def get(name: str):
+        if name not in runs:
+            sc = load_scenario(name)
+            runs[name] = (sc, run_to_dir(sc, tmp_path_factory.mktemp(f"scenario_{name}"), f"{name}_double_track",
+                                         plots=False))
+        return runs[name]
+
+    return get

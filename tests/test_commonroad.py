@@ -219,8 +219,8 @@ def test_import_and_first_plan_in_a_fresh_process():
 # ------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name, tol_m", [("paper", 0.02), ("curve", 0.25)])
-def test_round_trip_gives_the_same_run(name, tol_m, tmp_path):
-    sc = ltplan.load_scenario(name)
+def test_round_trip_gives_the_same_run(name, tol_m, tmp_path, scenario_run):
+    sc, run = scenario_run(name)  # the scenario as loaded, and its run (shared: conftest.scenario_run)
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     assert command.run(parser.parse_args([name, str(tmp_path / f"{name}.xml")])) == 0
@@ -228,7 +228,7 @@ def test_round_trip_gives_the_same_run(name, tol_m, tmp_path):
     back = dataclasses.replace(back, planner=dataclasses.replace(sc.planner, max_obstacles=back.planner.max_obstacles))
     assert back.duration_s == pytest.approx(sc.duration_s) and back.v_ref_mps == sc.v_ref_mps
     assert len(back.obstacles) == len(sc.obstacles)
-    a, b = simulate(sc), simulate(back)
+    a, b = run.log, simulate(back)
     assert a.outcome == OUTCOME_COMPLETED and b.outcome == OUTCOME_GOAL  # the goal is the run's last step
     assert a.n_steps == b.n_steps
     gap = np.hypot(a.column("x") - b.column("x"), a.column("y") - b.column("y"))

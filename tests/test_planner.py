@@ -137,9 +137,14 @@ def test_obstacle_at_agrees_with_predict():
 # ------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("model", PLANNERS)
-def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model):
+def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model, scenario_run):
     sc = load_scenario("curve").with_planner(model=model)
-    log = simulate(sc)
+    if model == "new":  # the curve scenario as it is: the session's run of it (conftest.scenario_run)
+        shared, run = scenario_run("curve")
+        assert (shared.planner, shared.solver, shared.duration_s) == (sc.planner, sc.solver, sc.duration_s)
+        log = run.log
+    else:
+        log = simulate(sc)
     assert log.n_failed == 0, _failed_steps(log)
     _check_safe_run(log, sc, suv)
     y_e, s = log.column("y_e"), log.column("s")

@@ -39,10 +39,14 @@ def short_runs(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def paper_runs(tmp_path_factory):
-    """The issue's target: three planners, the 20 s paper run (200 steps), N = 25, with plans."""
+def paper_runs(tmp_path_factory, scenario_run):
+    """The issue's target: three planners, the 20 s paper run (200 steps), N = 25, with plans.
+    The new planner's is the paper scenario as it is: the session's run (conftest.scenario_run)."""
     out = tmp_path_factory.mktemp("paper")
-    return [make_run(out, model=m, duration=20.0, horizon=25) for m in ("particle", "kinematic", "double_track")]
+    sc, new = scenario_run("paper")
+    assert sc.planner == load_scenario("paper").with_planner(model="double_track", horizon=25).planner
+    assert sc.duration_s == 20.0 and new.csv_path.name == "paper_double_track.csv"
+    return [make_run(out, model=m, duration=20.0, horizon=25) for m in ("particle", "kinematic")] + [new.csv_path]
 
 
 def embedded(page: str) -> dict:
