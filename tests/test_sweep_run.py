@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from importlib import resources
 from pathlib import Path
 
 import pytest
@@ -36,10 +37,35 @@ def results_of(out: Path):
     return frame
 
 
-def same_results(a, b) -> None:
-    """Every column but the timing ones is identical (the runs are deterministic)."""
-    cols = [c for c in a.columns if c not in TIMING]
+def same_results(a, b, ignore=()) -> None:
+    """Every column but the timing ones (and ``ignore``) is identical (the runs are deterministic)."""
+    cols = [c for c in a.columns if c not in TIMING and c not in ignore]
     pd.testing.assert_frame_equal(a[cols], b[cols])
+
+
+QUICK = (resources.files("ltplan.sweep") / "data" / "quick.toml").read_text(encoding="utf-8")
+
+
+def quick_subset(tmp_path: Path, planners=("particle", "new"), speeds=(20.0, 25.0), cg=(0.9, 1.3)) -> str:
+    """A sweep file with some of the built-in quick sweep's cases: quick.toml with fewer planners
+    or axis values, the same scenario, settings and duration. A case's id is its planner, horizon,
+    plant and axis values, so these are quick's cases under quick's ids, with quick's results
+    (only the ``case`` column, the position in the sweep, differs)."""
+    text = QUICK
+    for old, new in (('planners = ["particle", "new"]', f"planners = {json.dumps(list(planners))}"),
+                     ('{values = [20.0, 25.0],', f"{{values = {list(speeds)},"),
+                     ('"vehicle.cg_height_factor" = [0.9, 1.3]', f'"vehicle.cg_height_factor" = {list(cg)}')):
+        assert text.count(old) == 1, f"quick.toml changed: {old!r}"
+        text = text.replace(old, new)
+    path = tmp_path / "quick_subset.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+#: Two of quick's cases, for the runs compared with the local cluster's (serial, separate
+#: scheduler): both planners at 25 m/s and CG height x 1.3, one safe, one wheel lift (all 8
+#: again took some 25 s more for the same comparisons).
+PAIR = {"speeds": [25.0], "cg": [1.3]}
 
 
 @pytest.fixture(scope="module")
@@ -79,9 +105,12 @@ def test_resume_of_a_finished_sweep_runs_nothing(local_run, capsys):
 
 def test_serial_run_gives_the_same_rows_and_writes_case_logs(local_run, tmp_path):
     out = tmp_path / "S"
-    assert main(["quick", "--out", str(out), "--serial", "--logs"]) == 0
+    assert main([quick_subset(tmp_path, **PAIR), "--out", str(out), "--serial", "--logs"]) == 0
     frame = results_of(out)
-    same_results(results_of(local_run), frame)  # a case's result does not depend on where it ran
+    assert len(frame) == 2 and set(frame["planner"]) == {"particle", "double_track"}
+    assert set(frame["outcome"]) == {"safe", "wheel lift"}
+    # a case's result does not depend on where it ran
+    same_results(results_of(local_run).loc[frame.index], frame, ignore={"case"})
     logs = sorted((out / "cases").glob("*.csv"))
     assert sorted(p.stem for p in logs) == sorted(frame.index)
     steps = len((out / "cases" / f"{frame.index[0]}.csv").read_text().splitlines()) - 1
@@ -126,8 +155,10 @@ def test_same_results_through_a_separate_scheduler_and_worker(local_run, tmp_pat
         with Client(address, timeout=30) as client:
             client.wait_for_workers(1, timeout=60)
         out = tmp_path / "B"
-        assert main(["quick", "--out", str(out), "--scheduler", address]) == 0
-        same_results(results_of(local_run), results_of(out))
+        assert main([quick_subset(tmp_path, **PAIR), "--out", str(out), "--scheduler", address]) == 0
+        frame = results_of(out)
+        assert len(frame) == 2 and set(frame["planner"]) == {"particle", "double_track"}
+        same_results(results_of(local_run).loc[frame.index], frame, ignore={"case"})
     finally:
         for proc in reversed(procs):
             _stop(proc)
