@@ -166,14 +166,16 @@ def test_same_results_through_a_separate_scheduler_and_worker(local_run, tmp_pat
 
 
 def test_resume_after_sigterm_loses_no_case_and_runs_none_twice(tmp_path):
+    # quick's four particle cases (of 8; the new planner's cases take longer and resume no differently)
+    sweep = quick_subset(tmp_path, planners=["particle"])
     out = tmp_path / "R"
-    proc = subprocess.Popen([sys.executable, "-m", "ltplan.sweep", "quick", "--out", str(out), "--workers", "2"],
+    proc = subprocess.Popen([sys.executable, "-m", "ltplan.sweep", sweep, "--out", str(out), "--workers", "2"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=ENV, start_new_session=True)
     csv = out / "results.csv"
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
-            if csv.exists() and len(csv.read_text().splitlines()) >= 1 + 3:  # header + 3 cases
+            if csv.exists() and len(csv.read_text().splitlines()) >= 1 + 2:  # header + 2 cases
                 break
             time.sleep(0.1)
         assert proc.poll() is None, proc.stdout.read().decode()
@@ -183,13 +185,13 @@ def test_resume_after_sigterm_loses_no_case_and_runs_none_twice(tmp_path):
         _stop(proc)
     assert status == 130, proc.stdout.read().decode()
     before = read_results(csv).set_index("case_id")
-    assert 3 <= len(before) < 8 and before.index.is_unique
-    assert main(["quick", "--out", str(out), "--workers", "2", "--resume"]) == 0
+    assert 2 <= len(before) < 4 and before.index.is_unique
+    assert main([sweep, "--out", str(out), "--workers", "2", "--resume"]) == 0
     after = results_of(out)
-    assert len(after) == 8 and after.index.is_unique
+    assert len(after) == 4 and after.index.is_unique
     same_results(before.sort_index(), after.loc[sorted(before.index)])  # finished cases kept as they were
     runs = json.loads((out / "timing.json").read_text())
-    assert runs[-1]["cases_run"] == 8 - len(before)  # only the missing cases ran
+    assert runs[-1]["cases_run"] == 4 - len(before)  # only the missing cases ran
 
 
 def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path):
