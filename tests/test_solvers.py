@@ -130,11 +130,13 @@ def test_rti_closed_loop_stays_near_the_converged_one(suv, geometry):
     assert np.max(np.abs(ip.column("y_e"))) > 1.0  # it did swerve
 
 
-@pytest.mark.parametrize("model, horizon, a_y_max_g, car_s0_m", [("kinematic", 13, None, 40.0), ("new", 25, 0.3, 60.0)],
-                         ids=["kinematic-N13", "new-N25-ay0.3g"])
+@pytest.mark.parametrize("model, horizon, a_y_max_g, car_s0_m", [("kinematic", 13, None, 40.0), ("new", 13, 0.3, 60.0)],
+                         ids=["kinematic-N13", "new-N13-ay0.3g"])
 def test_fatrop_closed_loop_is_the_ipopt_closed_loop(suv, model, horizon, a_y_max_g, car_s0_m):
     """Every step's optimum (cost, first input) agrees with IPOPT's on the same NLP, through an
     evasive manoeuvre; with |a_y| limited, the row FATROP must drop at stage 0 is exercised.
+    (The new planner at N = 13: it swerves 2.4 m with |a_y| at its 0.3 g limit within the 3 s;
+    at N = 25 FATROP's 30 solves took 10 s of the test's 17 s for the same checks.)
     (Circle rows: with the rectangle model's rows this manoeuvre has nearby local optima, and at
     the kinematic planner's step 3 FATROP settles on a cheaper one than IPOPT; single solves on
     the rectangle rows agree, tests/test_collision.py.)"""
