@@ -76,12 +76,28 @@ def test_straight_road_converges_to_lane_centre_and_reference_speed(suv, model):
 PAPER_CASES = [(m, 25, 0.3) for m in PLANNERS] + [(m, 13, None) for m in PLANNERS]
 
 
+@pytest.fixture(scope="module")
+def paper_run():
+    """``paper_run(model, horizon, a_y_max_g)``: ``(scenario, log)`` of the paper scenario with that
+    planner (default solver options), simulated once in this module (the warm-start test reads the
+    new planner's N = 13 run too)."""
+    runs = {}
+
+    def get(model: str, horizon: int, a_y_max_g: float | None):
+        key = (model, horizon, a_y_max_g)
+        if key not in runs:
+            sc = load_scenario("paper").with_planner(
+                model=model, horizon=horizon, a_y_max_mps2=None if a_y_max_g is None else a_y_max_g * G)
+            runs[key] = (sc, simulate(sc))
+        return runs[key]
+
+    return get
+
+
 @pytest.mark.parametrize("model, horizon, a_y_max_g", PAPER_CASES,
                          ids=[f"{m}-N{n}" + ("-ay0.3g" if a else "") for m, n, a in PAPER_CASES])
-def test_paper_scenario_passes_both_obstacles(suv, model, horizon, a_y_max_g):
-    sc = load_scenario("paper").with_planner(
-        model=model, horizon=horizon, a_y_max_mps2=None if a_y_max_g is None else a_y_max_g * G)
-    log = simulate(sc)
+def test_paper_scenario_passes_both_obstacles(suv, model, horizon, a_y_max_g, paper_run):
+    sc, log = paper_run(model, horizon, a_y_max_g)
     assert log.n_failed == 0, _failed_steps(log)
     s = log.column("s")
     assert s[-1] > 390.0, f"final s = {s[-1]:.1f} m"
@@ -163,12 +179,17 @@ def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model, scenari
 # 5. warm start
 # ------------------------------------------------------------------------------------------
 
-def test_warm_start_needs_fewer_iterations(suv):
+def test_warm_start_needs_fewer_iterations(suv, paper_run):
     sc = dataclasses.replace(load_scenario("paper"), duration_s=12.0).with_planner(model="new", horizon=13)
-    warm = simulate(sc, Planner(suv, sc.planner, SolverOptions(warm_start=True)))
+    # warm: the first 12 s (120 steps) of the paper run at N = 13, whose default options start warm
+    # (a run does not depend on its duration: the same steps as a 12 s run)
+    full_sc, full = paper_run("new", 13, None)
+    assert full_sc.planner == sc.planner and full_sc.solver == SolverOptions(warm_start=True)
+    warm = full.rows[:120]
     cold = simulate(sc, Planner(suv, sc.planner, SolverOptions(warm_start=False)))
-    assert warm.n_failed == 0 and cold.n_failed == 0
-    it_w, it_c = warm.column("iterations").mean(), cold.column("iterations").mean()
+    assert all(r["converged"] for r in warm) and cold.n_failed == 0
+    it_w, it_c = np.mean([r["iterations"] for r in warm]), cold.column("iterations").mean()
+    assert cold.n_steps == len(warm) == 120
     assert it_w < 0.8 * it_c, f"mean iterations warm {it_w:.2f} vs cold {it_c:.2f}"
 
 
