@@ -36,22 +36,23 @@ def wheel_torque_share(suv) -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def scenario_run(tmp_path_factory):
-    """``scenario_run(name)``: ``(scenario, run)`` of the built-in scenario ``name`` exactly as it
-    is loaded (the new planner at N = 25 over its own duration; ``run``: the RunOutput of
-    :func:`ltplan.runner.run_to_dir`, i.e. the log and ``ltplan run``'s CSV, summary and plan side
-    file, without plots). Run once per session: the paper run (20 s, 200 steps) and the curve run
-    (16 s) are each driven by more than one test (the viewer's target pages, the CommonRoad round
-    trips, the planner's curve test), which used to simulate them each on their own."""
+    """``scenario_run(name, model="new")``: ``(scenario, run)`` of the built-in scenario ``name``
+    as it is loaded, with the planner ``model`` (at the scenario's N = 25, over its own duration;
+    ``run``: the RunOutput of :func:`ltplan.runner.run_to_dir`, i.e. the log and ``ltplan run``'s
+    CSV ``{name}_{canonical model name}.csv``, summary and plan side file, without plots). Each run once per
+    session: these runs are driven by more than one test (the viewer's target pages, the
+    CommonRoad round trips, the planner's curve test), which used to simulate them each on their own."""
     from ltplan.runner import run_to_dir
     from ltplan.scenario import load_scenario
 
     runs = {}
 
-    def get(name: str):
-        if name not in runs:
-            sc = load_scenario(name)
-            runs[name] = (sc, run_to_dir(sc, tmp_path_factory.mktemp(f"scenario_{name}"), f"{name}_double_track",
-                                         plots=False))
-        return runs[name]
+    def get(name: str, model: str = "new"):
+        sc = load_scenario(name).with_planner(model=model)
+        key = (name, sc.planner.model)
+        if key not in runs:
+            runs[key] = (sc, run_to_dir(sc, tmp_path_factory.mktemp(f"scenario_{name}"), f"{name}_{key[1]}",
+                                        plots=False))
+        return runs[key]
 
     return get

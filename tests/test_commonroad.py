@@ -220,7 +220,11 @@ def test_import_and_first_plan_in_a_fresh_process():
 
 @pytest.mark.parametrize("name, tol_m", [("paper", 0.02), ("curve", 0.25)])
 def test_round_trip_gives_the_same_run(name, tol_m, tmp_path, scenario_run):
-    sc, run = scenario_run(name)  # the scenario as loaded, and its run (shared: conftest.scenario_run)
+    """Both runs with the particle planner at the scenario's N = 25: the planner is not part of the
+    round trip (the read-back scenario gets the original's settings), and the particle planner's
+    runs differ by as much as the new planner's (paper: 5e-11 m both, curve: 0.05 m and 0.04 m)
+    in a third of its time; its run of the original is the session's (conftest.scenario_run)."""
+    sc, run = scenario_run(name, "particle")
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     assert command.run(parser.parse_args([name, str(tmp_path / f"{name}.xml")])) == 0

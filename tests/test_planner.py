@@ -155,8 +155,8 @@ def test_obstacle_at_agrees_with_predict():
 @pytest.mark.parametrize("model", PLANNERS)
 def test_curve_scenario_follows_curve_and_avoids_stopped_car(suv, model, scenario_run):
     sc = load_scenario("curve").with_planner(model=model)
-    if model == "new":  # the curve scenario as it is: the session's run of it (conftest.scenario_run)
-        shared, run = scenario_run("curve")
+    if model == "particle":  # the session's run of the curve scenario with it (conftest.scenario_run)
+        shared, run = scenario_run("curve", "particle")
         assert (shared.planner, shared.solver, shared.duration_s) == (sc.planner, sc.solver, sc.duration_s)
         log = run.log
     else:

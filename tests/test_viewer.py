@@ -41,12 +41,13 @@ def short_runs(tmp_path_factory):
 @pytest.fixture(scope="module")
 def paper_runs(tmp_path_factory, scenario_run):
     """The issue's target: three planners, the 20 s paper run (200 steps), N = 25, with plans.
-    The new planner's is the paper scenario as it is: the session's run (conftest.scenario_run)."""
+    The particle planner's is the session's run of the paper scenario (conftest.scenario_run,
+    also the CommonRoad round trip's)."""
     out = tmp_path_factory.mktemp("paper")
-    sc, new = scenario_run("paper")
-    assert sc.planner == load_scenario("paper").with_planner(model="double_track", horizon=25).planner
-    assert sc.duration_s == 20.0 and new.csv_path.name == "paper_double_track.csv"
-    return [make_run(out, model=m, duration=20.0, horizon=25) for m in ("particle", "kinematic")] + [new.csv_path]
+    sc, particle = scenario_run("paper", "particle")
+    assert sc.planner == load_scenario("paper").with_planner(model="particle", horizon=25).planner
+    assert sc.duration_s == 20.0 and particle.csv_path.name == "paper_particle.csv"
+    return [particle.csv_path] + [make_run(out, model=m, duration=20.0, horizon=25) for m in ("kinematic", "double_track")]
 
 
 def embedded(page: str) -> dict:
