@@ -126,7 +126,9 @@ def test_unrepresentable_elements_are_named(tmp_path, caplog):
 # runs, the checker's verdicts and ltplan's own
 # ------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("model", ["particle", "kinematic", "double_track", "new"])
+# ("double_track" is the same planner as "new": PlannerConfig canonicalises the name, so a
+# "double_track" case would repeat the "new" run step for step)
+@pytest.mark.parametrize("model", ["particle", "kinematic", "new"])
 def test_highway_runs_collision_free_on_road_to_the_goal_with_every_planner(model, tmp_path):
     sc = ltplan.load_scenario(str(HIGHWAY)).with_planner(model=model)
     log = simulate(sc)
@@ -217,8 +219,12 @@ def test_import_and_first_plan_in_a_fresh_process():
 # ------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name, tol_m", [("paper", 0.02), ("curve", 0.25)])
-def test_round_trip_gives_the_same_run(name, tol_m, tmp_path):
-    sc = ltplan.load_scenario(name)
+def test_round_trip_gives_the_same_run(name, tol_m, tmp_path, scenario_run):
+    """Both runs with the particle planner at the scenario's N = 25: the planner is not part of the
+    round trip (the read-back scenario gets the original's settings), and the particle planner's
+    runs differ by as much as the new planner's (paper: 5e-11 m both, curve: 0.05 m and 0.04 m)
+    in a third of its time; its run of the original is the session's (conftest.scenario_run)."""
+    sc, run = scenario_run(name, "particle")
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     assert command.run(parser.parse_args([name, str(tmp_path / f"{name}.xml")])) == 0
@@ -226,7 +232,7 @@ def test_round_trip_gives_the_same_run(name, tol_m, tmp_path):
     back = dataclasses.replace(back, planner=dataclasses.replace(sc.planner, max_obstacles=back.planner.max_obstacles))
     assert back.duration_s == pytest.approx(sc.duration_s) and back.v_ref_mps == sc.v_ref_mps
     assert len(back.obstacles) == len(sc.obstacles)
-    a, b = simulate(sc), simulate(back)
+    a, b = run.log, simulate(back)
     assert a.outcome == OUTCOME_COMPLETED and b.outcome == OUTCOME_GOAL  # the goal is the run's last step
     assert a.n_steps == b.n_steps
     gap = np.hypot(a.column("x") - b.column("x"), a.column("y") - b.column("y"))
