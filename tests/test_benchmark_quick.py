@@ -141,12 +141,13 @@ def test_json_has_one_flat_record_per_variant(result):
 
 
 def test_rti_probe_measures_constraint_violation(bench):
-    """The probe's violation of a deliberately broken iterate: a shooting defect and a bound."""
+    """The probe's violation of a deliberately broken iterate: a shooting defect and a bound (the
+    module run's problem, so that its compiled libraries serve both)."""
     from ltplan.simulation import initial_planner_state
     from ltplan.vehicle import load_vehicle
 
     veh = load_vehicle("suv")
-    sc = bench.paper_scenario("particle", 13, 1.0).with_planner(road_bound="centre")  # y_e's variable bound
+    sc = bench.paper_scenario("particle", 13, 1.0)
     planner = bench.make_planner("ltplan-rti", veh, sc.planner)
     probe = planner.backend
     x = initial_planner_state(planner.model, sc)
@@ -169,7 +170,10 @@ def test_rti_probe_measures_constraint_violation(bench):
     _, g_bad = probe._fg(bad, p)
     v = probe.violation(bad, np.asarray(g_bad).ravel(), x_bounds)
     assert v["dynamics"] == pytest.approx(0.1, rel=0.05)
-    bad[iy] = x_bounds[1][iy] + 0.2
+    bad[iy] -= 0.1
+    # node 3's first variable with a finite upper bound: 0.2 (scaled) beyond it
+    iu = next(i for i in range(t.stage_width * 3, t.stage_width * 4) if np.isfinite(x_bounds[1][i]))
+    bad[iu] = x_bounds[1][iu] + 0.2
     _, g_bad = probe._fg(bad, p)
     assert probe.violation(bad, np.asarray(g_bad).ravel(), x_bounds)["bounds"] == pytest.approx(0.2)
 
