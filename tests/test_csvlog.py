@@ -87,7 +87,8 @@ def test_a_bad_cell_writes_no_part_of_its_row(tmp_path):
 def test_a_killed_writer_leaves_whole_rows_only(tmp_path):
     """SIGKILL a process that appends wide rows as fast as it can: every row on disk is complete."""
     path = tmp_path / "log.csv"
-    ncol = 300  # ~5 kB per row
+    ncol = 300  # ~5-6 kB per row: at most 20 characters a cell with %.17g and a comma
+    row_max = 20 * ncol
     script = textwrap.dedent(f"""
         from ltplan.csvlog import CsvAppender
         cols = {{f"c{{j}}": "m" for j in range({ncol})}}
@@ -101,7 +102,7 @@ def test_a_killed_writer_leaves_whole_rows_only(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            if path.exists() and path.stat().st_size > 200 * 5000:
+            if path.exists() and path.stat().st_size > 201 * row_max:  # (the header and 200 rows at least)
                 break
             time.sleep(0.02)
         else:
