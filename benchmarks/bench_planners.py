@@ -617,14 +617,14 @@ def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, 
     stop between steps after that much wall time)."""
     t0 = time.perf_counter()
     planner = make_planner(variant, vehicle, scenario.planner, shadow)
-    budget = None
+    step_budget = None
     if shadow_check:
         # the check's repeat runs without the step's time budget: whether a step is cut by it
         # depends on the machine's load, not on the problem, and a cut step would make every
         # later step differ from the timed run (which, where it converged, needed no more time)
         checked = planner.backend
-        budget = getattr(checked, "budget_s", None)
-        if budget is not None:
+        step_budget = getattr(checked, "budget_s", None)
+        if step_budget is not None:
             checked.budget_s = math.inf
         planner.backend = ShadowCheckProbe(checked, planner.problem)
     build_s = time.perf_counter() - t0
@@ -637,8 +637,8 @@ def _run_closed_loop(variant: str, scenario: Scenario, vehicle, progress: bool, 
             print(f"\r    {label:<17} step {k:>3}/{n}", end="", file=sys.stderr, flush=True)
 
     log = simulate(scenario, planner=planner, progress=show, max_wall_s=max_wall_s)
-    if budget is not None:  # (the registry shares built back ends)
-        checked.budget_s = budget
+    if step_budget is not None:  # (the registry shares built back ends)
+        checked.budget_s = step_budget
     if progress:
         print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
     return planner, recorder, recs, log, build_s

@@ -248,30 +248,35 @@ class FusedStep:
 
     @property
     def qp_status(self) -> int:
-        """HPIPM's status of the last QP (0 solved, 1 iteration cap, 2 minimum step, 3 NaN)."""
-        return int(self.info[0]) if np.isfinite(self.info[0]) else -1
+        """HPIPM's status of the last QP (0 solved, 1 iteration cap, 2 minimum step, 3 NaN; -1 none)."""
+        return self.qp_summary()[0]
 
     @property
     def qp_iterations(self) -> int:
-        return int(self.info[1]) if np.isfinite(self.info[1]) else 0
+        return self.qp_summary()[1]
 
     @property
     def qp_residual(self) -> float:
-        """HPIPM's largest residual of the last QP."""
-        return float(np.max(self.info[2:]))
-
-    def qp_summary(self) -> tuple[int, int, bool]:
-        """(:attr:`qp_status`, :attr:`qp_iterations`, :attr:`qp_ok`) of the last QP, read at once."""
-        info = self.info.tolist()
-        if not all(math.isfinite(v) for v in info):
-            return self.qp_status, self.qp_iterations, self.qp_ok
-        status = int(info[0])
-        return status, int(info[1]), status == 0 or (status == 1 and max(info[2:]) <= QP_RESIDUAL_OK)
+        """HPIPM's largest residual of the last QP (NaN if one is missing)."""
+        return _largest(self.info.tolist()[2:])
 
     @property
     def qp_ok(self) -> bool:
         """The last QP solved, or stopped at the iteration cap with residuals <= QP_RESIDUAL_OK."""
-        return self.qp_status == 0 or (self.qp_status == 1 and self.qp_residual <= QP_RESIDUAL_OK)
+        return self.qp_summary()[2]
+
+    def qp_summary(self) -> tuple[int, int, bool]:
+        """(:attr:`qp_status`, :attr:`qp_iterations`, :attr:`qp_ok`) of the last QP, from one read
+        of the status array."""
+        info = self.info.tolist()
+        status = int(info[0]) if math.isfinite(info[0]) else -1
+        iterations = int(info[1]) if math.isfinite(info[1]) else 0
+        return status, iterations, status == 0 or (status == 1 and _largest(info[2:]) <= QP_RESIDUAL_OK)
+
+
+def _largest(values: list[float]) -> float:
+    """The largest of ``values``, NaN if one of them is NaN (as ``np.max``)."""
+    return math.nan if any(math.isnan(v) for v in values) else max(values)
 
 
 #: Compile flag of a fused step built with ``optimise=False``: gcc's -O0 instead of ltplan's -O1,

@@ -401,9 +401,9 @@ class SqpBackend:
         while True:
             fs = self.fused_exact if exact else (self.fused_rti if rti and self.fused_rti is not None else self.fused)
             inp = fs.inputs
-            if id(fs) not in ready:
+            if fs not in ready:
                 inp["p"][:], inp["lbx"][:], inp["ubx"][:] = p, lbx, ubx
-                ready.add(id(fs))
+                ready.add(fs)
             if it >= max_iter:
                 status = "rti" if rti else "max iterations"
                 break
